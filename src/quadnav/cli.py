@@ -1,0 +1,86 @@
+"""The ``quadnav`` command.
+
+Each subcommand lives in :mod:`quadnav.commands` as a module with ``HELP``,
+``add_arguments(parser)`` and ``run(args) -> int``. Errors never end in a traceback: quadnav's
+own errors and bad arguments print one line and exit non-zero (set ``QUADNAV_DEBUG=1`` to see
+the traceback of an unexpected error).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from quadnav import __version__
+from quadnav.errors import QuadnavError
+
+#: Subcommand name -> module in quadnav.commands, in the order ``--help`` lists them.
+SUBCOMMANDS: dict[str, str] = {
+    "demo": "demo",
+    "run": "run",
+    "suite": "suite",
+    "render": "render",
+    "map": "map",
+    "plan": "plan",
+    "gait": "gait",
+    "evaluate-gait": "evaluate_gait",
+    "bench": "bench",
+    "dump-config": "dump_config",
+    "ui": "ui",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage block
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="quadnav",
+        description="Vision-based autonomy for low-cost 12-servo quadrupeds: "
+        "perceive (stereo depth -> 2.5D map), plan (enhanced A* -> Bezier), walk (procedural gait).",
+    )
+    parser.add_argument("--version", action="version", version=f"quadnav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, module in SUBCOMMANDS.items():
+        try:
+            mod = importlib.import_module(f"quadnav.commands.{module}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"quadnav.commands.{module}":
+                raise
+            continue
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``quadnav`` console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 0 if args.command is None else 2
+    try:
+        return int(args._run(args) or 0)
+    except QuadnavError as exc:
+        print(f"quadnav {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"quadnav {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - last line of defence for the CLI
+        if os.environ.get("QUADNAV_DEBUG"):
+            raise
+        print(f"quadnav {args.command}: internal error: {type(exc).__name__}: {exc} "
+              "(set QUADNAV_DEBUG=1 for a traceback)", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

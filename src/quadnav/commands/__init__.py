@@ -1,0 +1,1 @@
+"""Subcommands of the ``quadnav`` CLI, one module each (see :mod:`quadnav.cli`)."""

@@ -1,0 +1,286 @@
+"""Frozen, typed configuration with defaults in code, loaded from (partial) TOML files.
+
+The configuration is a tree of frozen dataclasses, one section per stage. A TOML file names
+only what it overrides; an unknown key or a value of the wrong type is rejected with an
+:class:`~quadnav.errors.InvalidConfig` that names the key and the file. :func:`dump_config`
+writes the fully resolved configuration back as TOML that :func:`load_config` reads to an
+equal value.
+
+Only factories (the :class:`~quadnav.runtime.navigator.Navigator` and the CLI) read a
+``Config``; stage functions take plain keyword arguments.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import tomli_w
+
+from quadnav.errors import InvalidConfig
+
+__all__ = [
+    "CameraConfig",
+    "PerceptionConfig",
+    "PlanningConfig",
+    "GaitConfig",
+    "NavigatorConfig",
+    "SimConfig",
+    "Config",
+    "load_config",
+    "config_from_dict",
+    "dump_config",
+    "config_to_dict",
+]
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Simulated stereo depth camera (OAK-D-like at 640x400)."""
+
+    width: int = 640
+    height: int = 400
+    fx: float = 441.25
+    fy: float = 441.25
+    cx: float = 319.5
+    cy: float = 199.5
+    baseline_m: float = 0.075
+    min_depth_m: float = 0.35
+    max_depth_m: float = 10.0
+    sigma_disparity_px: float = 0.15
+    subpixel_bits: int = 3
+    dropout_rate: float = 0.01
+    max_disparity_px: float = 95.0
+    edge_invalid: bool = True
+    left_band: bool = True
+    noise: bool = True
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Depth to height map (paper 4.3-4.4)."""
+
+    pan_angles_deg: tuple[float, ...] = (-45.0, 0.0, 45.0)
+    disparity_step_px: float = 0.25
+    superpixels: Literal["auto", "always", "never"] = "auto"
+    superpixel_quality_threshold: float = 0.5
+    slic_n_segments: int = 400
+    slic_compactness: float = 10.0
+    floor_tolerance_m: float = 0.03
+    floor_tolerance_per_m: float = 0.01
+    voxel_size_m: float = 0.05
+    grid_size_m: float = 6.0
+    height_range_m: tuple[float, float] = (-0.5, 1.0)
+    t_slope: float = 40.0
+    t_min: float = 2.0
+    t_max: float = 20.0
+    threshold_mode: Literal["sensor_distance", "paper_index"] = "sensor_distance"
+    occlusion: Literal["polar", "ray", "none"] = "polar"
+    max_step_m: float = 0.06
+    tof_fov_deg: float = 25.0
+
+
+@dataclass(frozen=True)
+class PlanningConfig:
+    """Cost map, enhanced A*, RDP and Bezier smoothing (paper 4.5)."""
+
+    mode: Literal["additive", "paper", "paper_exact", "plain"] = "additive"
+    heuristic: Literal["euclidean", "manhattan", "minkowski"] = "euclidean"
+    minkowski_p: float = 3.0
+    a: float = 1.0
+    b: float = 1.0
+    c: float = 0.5
+    d: float = 2.0
+    robot_half_width_m: float = 0.15
+    inflation_radius_m: float = 0.55
+    cost_scaling_factor: float = 3.0
+    unknown_is_lethal: bool = True
+    start_policy: Literal["error", "escape"] = "escape"
+    max_expansions: int = 1_000_000
+    time_limit_s: float = 1.0
+    rdp_epsilon_m: float = 0.05
+    footprint_check: bool = True
+    goal_tolerance_m: float = 0.1
+
+
+@dataclass(frozen=True)
+class GaitConfig:
+    """Procedural gait (paper 4.6)."""
+
+    gait: Literal["trot", "crawl", "rough"] = "crawl"
+    speed_mps: float = 0.2
+    step_height_m: float = 0.04
+    swing_time_s: float = 0.25
+    control_hz: float = 50.0
+    body_height_m: float = 0.17
+    reach_radius_m: float = 0.06
+    self_leveling: bool = True
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    """The perceive-plan-walk loop and its safety behaviours."""
+
+    robot: str = "spotmicro"
+    walk_fraction: float = 0.5
+    max_walk_m: float = 0.8
+    tof_stop_m: float = 0.25
+    max_no_path_tries: int = 4
+    sensor_timeout_s: float = 2.0
+    tilt_limit_deg: float = 45.0
+    max_cycles: int = 60
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """MuJoCo physics settings."""
+
+    timestep_s: float = 0.002
+    integrator: Literal["implicitfast", "Euler", "RK4", "implicit"] = "implicitfast"
+    impratio: float = 10.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole resolved configuration."""
+
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    planning: PlanningConfig = field(default_factory=PlanningConfig)
+    gait: GaitConfig = field(default_factory=GaitConfig)
+    navigator: NavigatorConfig = field(default_factory=NavigatorConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+
+
+def _type_name(tp: Any) -> str:
+    if typing.get_origin(tp) is Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    """Check ``value`` against annotation ``tp``; return it in canonical form."""
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        if value not in typing.get_args(tp):
+            raise InvalidConfig(f"{where}: expected {_type_name(tp)}, got {value!r}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for arg in typing.get_args(tp):
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, where)
+            except InvalidConfig as exc:
+                errors.append(str(exc))
+        raise InvalidConfig(errors[0] if errors else f"{where}: bad value {value!r}")
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise InvalidConfig(f"{where}: expected a list, got {type(value).__name__} {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise InvalidConfig(f"{where}: expected a list of {len(args)} values, got {len(value)}")
+        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise InvalidConfig(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InvalidConfig(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InvalidConfig(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise InvalidConfig(f"{where}: expected a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise InvalidConfig(f"{where}: expected a string, got {value!r}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise InvalidConfig(f"{where}: expected a table, got {value!r}")
+        return _build(tp, value, where)
+    raise InvalidConfig(f"{where}: unsupported type {tp!r}")  # pragma: no cover
+
+
+def _build(cls: Any, data: dict[str, Any], where: str, base: Any | None = None) -> Any:
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        prefix = f"{where}." if where and not where.endswith(":") else where
+        raise InvalidConfig(
+            f"{prefix}{unknown[0]}: unknown key (known keys: {', '.join(sorted(names))})"
+        )
+    base = base if base is not None else cls()
+    kwargs = {}
+    for name, value in data.items():
+        key = f"{where}.{name}" if where and not where.endswith(":") else f"{where}{name}"
+        tp = hints[name]
+        if dataclasses.is_dataclass(tp):
+            if not isinstance(value, dict):
+                raise InvalidConfig(f"{key}: expected a table, got {value!r}")
+            kwargs[name] = _build(tp, value, key, getattr(base, name))
+        else:
+            kwargs[name] = _coerce(value, tp, key)
+    return dataclasses.replace(base, **kwargs)
+
+
+def config_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Config | None = None) -> Config:
+    """Build a :class:`Config` from nested dicts, overriding only what ``data`` names.
+
+    Raises
+    ------
+    InvalidConfig
+        On an unknown key or a wrong type; the message starts with ``source: section.key``.
+    """
+    return _build(Config, data, f"{source}: ", base)
+
+
+def load_config(path: str | Path | None = None, *, base: Config | None = None) -> Config:
+    """Load a (partial) TOML config file over the defaults (or over ``base``).
+
+    ``None`` returns the defaults.
+    """
+    if path is None:
+        return base if base is not None else Config()
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidConfig(f"{path}: config file not found")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InvalidConfig(f"{path}: not valid TOML ({exc})") from None
+    return config_from_dict(data, source=str(path), base=base)
+
+
+def config_to_dict(cfg: Any) -> dict[str, Any]:
+    """The configuration as nested dicts of TOML-compatible values."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cfg):
+        v = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(v):
+            out[f.name] = config_to_dict(v)
+        elif isinstance(v, tuple):
+            out[f.name] = list(v)
+        else:
+            out[f.name] = v
+    return out
+
+
+def dump_config(cfg: Config | None = None) -> str:
+    """The resolved configuration as TOML text (loads back to an equal :class:`Config`)."""
+    return tomli_w.dumps(config_to_dict(cfg if cfg is not None else Config()))
