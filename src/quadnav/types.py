@@ -471,7 +471,7 @@ class CostMap:
         return np.asarray(self.origin) + (np.asarray(cells, float) + 0.5) * self.resolution
 
 
-class PlanStatus(str, enum.Enum):
+class PlanStatus(enum.StrEnum):
     """Outcome of a planning query."""
 
     SUCCESS = "SUCCESS"

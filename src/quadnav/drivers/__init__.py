@@ -1,0 +1,1 @@
+"""Device interfaces (:mod:`quadnav.drivers.base`) and hardware drivers behind them."""

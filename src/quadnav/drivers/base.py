@@ -1,0 +1,122 @@
+"""The Protocols that the simulator and the hardware drivers both implement.
+
+The :class:`~quadnav.runtime.navigator.Navigator` only ever talks to these, so it cannot tell
+a MuJoCo robot from a real one. Every method is synchronous and returns promptly; a device
+that is missing or stops answering raises :class:`~quadnav.errors.DeviceError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from quadnav.types import CameraIntrinsics, DepthFrame, JointTargets
+
+
+@dataclass(frozen=True)
+class RangeReading:
+    """One time-of-flight reading.
+
+    Parameters
+    ----------
+    range_m : float
+        Distance along the beam [m]; NaN when ``status`` is not ``"ok"``.
+    status : str
+        ``"ok"``, ``"out_of_range"`` (nothing within the sensor's maximum range) or ``"error"``.
+    stamp_s : float
+        Time of the reading [s].
+    """
+
+    range_m: float
+    status: str = "ok"
+    stamp_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """One IMU sample (body attitude and yaw rate).
+
+    Parameters
+    ----------
+    roll, pitch : float
+        Attitude of the body relative to gravity [rad].
+    yaw : float
+        Integrated heading [rad] (drifts with gyro bias).
+    yaw_rate : float
+        Angular rate about body z [rad/s].
+    accel : ndarray, shape (3,)
+        Specific force in the body frame [m/s^2].
+    stamp_s : float
+        Time of the sample [s].
+    """
+
+    roll: float
+    pitch: float
+    yaw: float
+    yaw_rate: float
+    accel: np.ndarray
+    stamp_s: float = 0.0
+
+
+@runtime_checkable
+class Clock(Protocol):
+    def now(self) -> float:
+        """Current time [s] (simulated or monotonic wall time)."""
+        ...
+
+    def sleep(self, dt: float) -> None:
+        """Let ``dt`` seconds pass (in simulation: step the physics)."""
+        ...
+
+
+@runtime_checkable
+class DepthCamera(Protocol):
+    intrinsics: CameraIntrinsics
+
+    def capture(self) -> DepthFrame:
+        """Grab one depth frame (with colour when available) at the current pan angle."""
+        ...
+
+
+@runtime_checkable
+class RangeSensor(Protocol):
+    def read(self) -> RangeReading:
+        """One range reading along the camera axis."""
+        ...
+
+
+@runtime_checkable
+class Imu(Protocol):
+    def read(self) -> ImuReading:
+        """One attitude sample."""
+        ...
+
+
+@runtime_checkable
+class PanServo(Protocol):
+    limit_rad: float
+
+    def command(self, angle_rad: float) -> None:
+        """Start moving to ``angle_rad`` (positive = left)."""
+        ...
+
+    def angle(self) -> float:
+        """Best estimate of the current angle [rad]."""
+        ...
+
+    def settled(self) -> bool:
+        """True once the servo has reached its target and stopped shaking."""
+        ...
+
+
+@runtime_checkable
+class LegServos(Protocol):
+    def command(self, targets: JointTargets) -> None:
+        """Send joint targets for all 12 servos (clipped to their limits by the driver)."""
+        ...
+
+    def positions(self) -> np.ndarray:
+        """Measured (or last commanded, for servos without feedback) angles, shape (4, 3) [rad]."""
+        ...
