@@ -1,0 +1,657 @@
+"""Robot profiles: geometry, masses, limits, sensor mounts and servo models, from ``robot.toml``.
+
+A profile is a folder holding ``robot.toml`` (the source of truth), and the MuJoCo models
+generated from it, ``robot.xml`` (the robot alone, top-level body ``base`` with a freejoint)
+and ``scene.xml`` (floor + robot, for ``python -m mujoco.viewer --mjcf scene.xml``). Built-in
+profiles live beside this module (``robots/<name>/``); a user adds a robot by adding a folder and
+loading it by path. After editing a ``robot.toml``, regenerate its models with
+``python -m quadnav.robots <name-or-folder>``.
+
+Geometry conventions (see :mod:`quadnav.conventions`)
+    Body frame REP 103 (x forward, y left, z up), origin at the geometric centre of the body.
+    Per-leg arrays are (4, 3) in FR, FL, RR, RL order. Each leg has three joints:
+
+    * ``abduction`` about body +x through ``hip_xyz[leg]``;
+    * ``hip`` pitch about the leg's +y axis, offset sideways from the abduction axis by
+      ``l_abd`` (outwards; the two axes do **not** intersect);
+    * ``knee`` pitch about +y, ``l_upper`` below the hip along the thigh;
+
+    the foot sphere centre is ``l_lower`` along the shin. All angles zero = leg straight down;
+    positive hip/knee angles swing the foot backwards (right-hand rule about +y), so knees that
+    bend backwards have negative knee angles. **Foot positions are foot sphere centres**: on flat
+    ground at height ``z_g`` a standing foot is at ``z_g + foot_radius_m``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadnav.conventions import JOINT_NAMES, LEG_END, LEG_NAMES, LEG_SIDE
+from quadnav.errors import InvalidConfig
+from quadnav.geometry.transforms import CameraMount, make_transform, rot_y, rot_z
+
+__all__ = [
+    "ServoParams",
+    "TofMount",
+    "Battery",
+    "RobotProfile",
+    "load_robot",
+    "available_robots",
+    "build_mjcf",
+    "build_scene_mjcf",
+    "write_mjcf",
+    "ROBOTS_DIR",
+]
+
+#: Folder holding the built-in robot profiles.
+ROBOTS_DIR = Path(__file__).resolve().parent
+
+#: Longest servo latency the generated MJCF can represent (actuator history buffer) [s].
+MAX_LATENCY_S = 0.06
+
+#: How far the feet of the ``stand`` keyframe start inside a floor at z = 0 [m].
+STAND_PENETRATION_M = 2e-4
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """A hobby position servo: P-controlled DC motor with saturating voltage.
+
+    The linear torque-speed curve of a DC motor is reproduced in MuJoCo by a ``position``
+    actuator with ``forcerange = +-stall_torque_nm`` plus joint damping
+    ``stall_torque_nm / no_load_speed_rad_s`` (no extra ``kv``).
+
+    Parameters
+    ----------
+    stall_torque_nm : float
+        Torque at zero speed [N*m].
+    no_load_speed_rad_s : float
+        Speed at zero torque [rad/s].
+    kp_nm_per_rad : float
+        Position gain of the servo's internal loop [N*m/rad].
+    deadband_rad : float
+        Error below which the servo does not drive [rad].
+    latency_s : float
+        Command-to-motion delay (PWM frame + electronics) [s].
+    pwm_resolution_rad : float
+        Smallest commandable angle step (PWM quantisation) [rad].
+    armature_kgm2 : float
+        Reflected rotor inertia [kg*m^2].
+    frictionloss_nm : float
+        Dry friction of the gear train [N*m].
+    """
+
+    stall_torque_nm: float
+    no_load_speed_rad_s: float
+    kp_nm_per_rad: float
+    deadband_rad: float
+    latency_s: float
+    pwm_resolution_rad: float
+    armature_kgm2: float
+    frictionloss_nm: float
+
+    @property
+    def damping_nms(self) -> float:
+        """Joint damping giving the linear torque-speed curve [N*m*s/rad]."""
+        return self.stall_torque_nm / self.no_load_speed_rad_s
+
+
+@dataclass(frozen=True)
+class TofMount:
+    """The VL53L0X time-of-flight sensor, mounted on the pan head beside the camera.
+
+    Parameters
+    ----------
+    offset_xyz : tuple of float
+        Sensor origin relative to the pan axis, in the pan frame [m].
+    pitch_rad : float
+        Downward tilt of the beam [rad].
+    fov_rad : float
+        Full cone angle [rad].
+    min_range_m, max_range_m : float
+        Measurable range [m].
+    pan_axis_xyz : tuple of float
+        The pan axis point in the body frame [m] (same as the camera's).
+    """
+
+    offset_xyz: tuple[float, float, float]
+    pitch_rad: float
+    fov_rad: float
+    min_range_m: float
+    max_range_m: float
+    pan_axis_xyz: tuple[float, float, float]
+
+    def T_body_tof(self, pan_rad: float = 0.0) -> np.ndarray:
+        """Pose of the sensor frame in the body frame; the beam is the frame's **+z** axis.
+
+        The sensor frame is optical-like, as the camera's: x right, y down, z along the beam.
+        """
+        from quadnav.conventions import R_BODY_OPTICAL
+
+        T_body_pan = make_transform(rot_z(pan_rad), self.pan_axis_xyz)
+        return T_body_pan @ make_transform(rot_y(self.pitch_rad) @ R_BODY_OPTICAL, self.offset_xyz)
+
+
+@dataclass(frozen=True)
+class Battery:
+    """Battery pack (mass and placement)."""
+
+    mass_kg: float
+    capacity_mah: float
+    voltage_v: float
+    size_m: tuple[float, float, float]
+    xyz_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    """Everything quadnav knows about one robot, loaded from its ``robot.toml``.
+
+    Arrays are float64 and read-only; per-leg arrays are (4, 3) in FR, FL, RR, RL order, joint
+    arrays are (4, 3) with columns (abduction, hip, knee). See the module docstring for the
+    joint conventions.
+
+    Attributes
+    ----------
+    name : str
+    folder : Path or None
+        Folder the profile was loaded from.
+    mass_kg : float
+        Total mass (body, battery, camera head, legs) [kg].
+    hip_xyz : ndarray (4, 3)
+        Points on each abduction axis in the body frame [m].
+    l_abd, l_upper, l_lower : float
+        Abduction offset, thigh and shin lengths [m].
+    joint_lower, joint_upper : ndarray (4, 3)
+        Joint limits [rad].
+    stance_feet : ndarray (4, 3)
+        Nominal foot sphere centres in the body frame [m] (z = -body_height_m).
+    stance_q : ndarray (4, 3)
+        Joint angles of the nominal stance [rad].
+    body_height_m : float
+        Body origin above the foot sphere centres in the nominal stance [m].
+    body_length_m, body_width_m, body_thickness_m : float
+        Body box [m].
+    walking_width_m : float
+        Foot-to-foot lateral extent of the stance, feet included [m].
+    walking_length_m : float
+        Front-to-rear extent of the robot (body or feet, whichever is longer) [m].
+    camera_mount : CameraMount
+    tof : TofMount
+    imu_xyz : ndarray (3,)
+        IMU position in the body frame [m].
+    battery : Battery
+    max_step_m : float
+        Highest step the gait may plan to climb [m].
+    servo : ServoParams
+    foot_radius_m, foot_friction : float
+    masses : dict
+        Component masses [kg]: body, shoulder, upper, lower, camera, pan_servo, battery.
+    com_xyz : ndarray (3,)
+        Body-box centre of mass offset [m].
+    """
+
+    name: str
+    description: str
+    folder: Path | None
+    hip_xyz: np.ndarray
+    l_abd: float
+    l_upper: float
+    l_lower: float
+    joint_lower: np.ndarray
+    joint_upper: np.ndarray
+    body_height_m: float
+    body_length_m: float
+    body_width_m: float
+    body_thickness_m: float
+    foot_offset_xy: tuple[float, float]
+    camera_mount: CameraMount
+    tof: TofMount
+    imu_xyz: np.ndarray
+    battery: Battery
+    max_step_m: float
+    servo: ServoParams
+    foot_radius_m: float
+    foot_friction: float
+    masses: dict[str, float] = field(default_factory=dict)
+    com_xyz: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        for name in ("hip_xyz", "joint_lower", "joint_upper", "imu_xyz", "com_xyz"):
+            a = np.array(getattr(self, name), dtype=np.float64)
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+
+    # ---- derived geometry -------------------------------------------------------------------
+    @property
+    def side(self) -> np.ndarray:
+        """+1 for left legs, -1 for right legs, shape (4,)."""
+        return LEG_SIDE.copy()
+
+    @property
+    def stance_feet(self) -> np.ndarray:
+        """Nominal foot sphere centres in the body frame, shape (4, 3) [m]."""
+        fx, fy = self.foot_offset_xy
+        feet = self.hip_xyz.copy()
+        feet[:, 0] += fx * LEG_END
+        feet[:, 1] += LEG_SIDE * (self.l_abd + fy)
+        feet[:, 2] = -self.body_height_m
+        feet.flags.writeable = False
+        return feet
+
+    @property
+    def stance_q(self) -> np.ndarray:
+        """Joint angles of the nominal stance, shape (4, 3) [rad]."""
+        from quadnav.gait.kinematics import leg_ik
+
+        return leg_ik(self, self.stance_feet)
+
+    @property
+    def walking_width_m(self) -> float:
+        """Lateral extent of the stance, feet included [m] (planning inflates by half of it)."""
+        y = self.stance_feet[:, 1]
+        return float(max(y.max() - y.min() + 2 * self.foot_radius_m, self.body_width_m))
+
+    @property
+    def walking_length_m(self) -> float:
+        """Front-to-rear extent of the robot: body box, camera head or feet [m]."""
+        x = self.stance_feet[:, 0]
+        feet = x.max() - x.min() + 2 * self.foot_radius_m
+        front = self.camera_mount.pan_axis_xyz[0] + self.camera_mount.camera_offset_xyz[0] + 0.015
+        body = max(self.body_length_m / 2, front) + self.body_length_m / 2
+        return float(max(feet, body))
+
+    @property
+    def leg_length_max_m(self) -> float:
+        """Longest hip-pitch-to-foot distance allowed by the knee limits [m]."""
+        k = min(abs(self.joint_upper[0, 2]), abs(self.joint_lower[0, 2]))
+        kmin = 0.0 if self.joint_lower[0, 2] <= 0.0 <= self.joint_upper[0, 2] else k
+        return float(math.sqrt(self.l_upper**2 + self.l_lower**2 + 2 * self.l_upper * self.l_lower * math.cos(kmin)))
+
+    @property
+    def mass_kg(self) -> float:
+        """Total mass [kg]."""
+        m = self.masses
+        legs = 4 * (m["shoulder"] + m["upper"] + m["lower"])
+        return float(m["body"] + m["battery"] + m["camera"] + m["pan_servo"] + legs)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """MJCF joint (and actuator) names in (4, 3) row-major order: FR_abduction, FR_hip, ..."""
+        return [f"{leg}_{j}" for leg in LEG_NAMES for j in JOINT_NAMES]
+
+
+# ---- strict TOML schema -------------------------------------------------------------------------
+
+_F, _S, _V2, _V3 = "number", "string", "list of 2 numbers", "list of 3 numbers"
+_SCHEMA: dict[str, Any] = {
+    "name": _S,
+    "description": _S,
+    "body": {"length_m": _F, "width_m": _F, "height_m": _F, "mass_kg": _F, "com_xyz_m": _V3},
+    "legs": {"hip_x_m": _F, "hip_y_m": _F, "hip_z_m": _F, "l_abd_m": _F, "l_upper_m": _F, "l_lower_m": _F,
+             "foot_radius_m": _F, "foot_friction": _F, "shoulder_mass_kg": _F, "upper_mass_kg": _F,
+             "lower_mass_kg": _F, "abduction_range_deg": _V2, "hip_range_deg": _V2, "knee_range_deg": _V2},
+    "stance": {"body_height_m": _F, "foot_x_offset_m": _F, "foot_y_offset_m": _F, "max_step_m": _F},
+    "camera": {"pan_axis_xyz_m": _V3, "camera_offset_xyz_m": _V3, "pitch_deg": _F, "pan_limit_deg": _F,
+               "camera_mass_kg": _F, "pan_servo_mass_kg": _F},
+    "tof": {"offset_xyz_m": _V3, "pitch_deg": _F, "fov_deg": _F, "min_range_m": _F, "max_range_m": _F},
+    "imu": {"xyz_m": _V3},
+    "battery": {"mass_kg": _F, "capacity_mah": _F, "voltage_v": _F, "size_m": _V3, "xyz_m": _V3},
+    "servo": {"stall_torque_nm": _F, "no_load_speed_rad_s": _F, "kp_nm_per_rad": _F, "deadband_deg": _F,
+              "latency_s": _F, "pwm_resolution_deg": _F, "armature_kgm2": _F, "frictionloss_nm": _F},
+}
+_OPTIONAL = {"description", "body.com_xyz_m"}
+
+
+def _check(data: dict[str, Any], schema: dict[str, Any], src: str, prefix: str = "") -> None:
+    unknown = sorted(set(data) - set(schema))
+    if unknown:
+        raise InvalidConfig(f"{src}: {prefix}{unknown[0]}: unknown key (known keys: {', '.join(sorted(schema))})")
+    for key, kind in schema.items():
+        where = f"{prefix}{key}"
+        if key not in data:
+            if where in _OPTIONAL:
+                continue
+            raise InvalidConfig(f"{src}: {where}: missing key")
+        v = data[key]
+        if isinstance(kind, dict):
+            if not isinstance(v, dict):
+                raise InvalidConfig(f"{src}: {where}: expected a table, got {v!r}")
+            _check(v, kind, src, where + ".")
+            continue
+        ok = True
+        if kind == _S:
+            ok = isinstance(v, str)
+        elif kind == _F:
+            ok = _is_num(v)
+        else:
+            n = 2 if kind == _V2 else 3
+            ok = isinstance(v, list) and len(v) == n and all(_is_num(x) for x in v)
+        if not ok:
+            raise InvalidConfig(f"{src}: {where}: expected a {kind}, got {v!r}")
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _positive(src: str, **values: float) -> None:
+    for k, v in values.items():
+        if not v > 0:
+            raise InvalidConfig(f"{src}: {k}: must be > 0, got {v}")
+
+
+def available_robots() -> list[str]:
+    """Names of the built-in robot profiles."""
+    return sorted(p.parent.name for p in ROBOTS_DIR.glob("*/robot.toml"))
+
+
+def load_robot(name_or_path: str | Path = "spotmicro") -> RobotProfile:
+    """Load a robot profile by built-in name or from a folder (or ``robot.toml``) path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A built-in profile name (``"spotmicro"``), a folder holding ``robot.toml``, or the path
+        of a ``robot.toml`` file.
+
+    Returns
+    -------
+    RobotProfile
+
+    Raises
+    ------
+    InvalidConfig
+        Unknown robot, unreadable TOML, an unknown or missing key, a wrong type or an
+        impossible value; the message names the file and the key.
+    """
+    p = Path(name_or_path)
+    if p.is_file():
+        path = p
+    elif p.is_dir():
+        path = p / "robot.toml"
+    elif (ROBOTS_DIR / str(name_or_path) / "robot.toml").is_file() and "/" not in str(name_or_path):
+        path = ROBOTS_DIR / str(name_or_path) / "robot.toml"
+    else:
+        raise InvalidConfig(
+            f"unknown robot {str(name_or_path)!r}: not a folder with robot.toml nor a built-in profile "
+            f"({', '.join(available_robots())})"
+        )
+    if not path.is_file():
+        raise InvalidConfig(f"{path}: robot.toml not found")
+    src = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InvalidConfig(f"{src}: not valid TOML ({exc})") from None
+    _check(data, _SCHEMA, src)
+    return _profile_from_dict(data, src, path.parent)
+
+
+def _range(src: str, key: str, r: list[float]) -> tuple[float, float]:
+    lo, hi = math.radians(r[0]), math.radians(r[1])
+    if not lo < hi:
+        raise InvalidConfig(f"{src}: {key}: lower limit must be below the upper one, got {r}")
+    return lo, hi
+
+
+def _profile_from_dict(d: dict[str, Any], src: str, folder: Path | None) -> RobotProfile:
+    b, lg, st, cam, tof, imu, bat, sv = (d[k] for k in ("body", "legs", "stance", "camera", "tof", "imu",
+                                                        "battery", "servo"))
+    _positive(src, **{f"body.{k}": b[k] for k in ("length_m", "width_m", "height_m", "mass_kg")})
+    _positive(src, **{f"legs.{k}": lg[k] for k in ("hip_x_m", "l_abd_m", "l_upper_m", "l_lower_m", "foot_radius_m",
+                                                    "foot_friction", "shoulder_mass_kg", "upper_mass_kg",
+                                                    "lower_mass_kg")})
+    _positive(src, **{"stance.body_height_m": st["body_height_m"], "stance.max_step_m": st["max_step_m"],
+                      "camera.camera_mass_kg": cam["camera_mass_kg"], "camera.pan_limit_deg": cam["pan_limit_deg"],
+                      "battery.mass_kg": bat["mass_kg"], "tof.max_range_m": tof["max_range_m"]})
+    _positive(src, **{f"servo.{k}": sv[k] for k in ("stall_torque_nm", "no_load_speed_rad_s", "kp_nm_per_rad",
+                                                     "armature_kgm2")})
+    for k in ("deadband_deg", "latency_s", "pwm_resolution_deg", "frictionloss_nm"):
+        if sv[k] < 0:
+            raise InvalidConfig(f"{src}: servo.{k}: must be >= 0, got {sv[k]}")
+    if sv["latency_s"] > MAX_LATENCY_S:
+        raise InvalidConfig(f"{src}: servo.latency_s: at most {MAX_LATENCY_S} s supported, got {sv['latency_s']}")
+    if lg["hip_y_m"] < 0:
+        raise InvalidConfig(f"{src}: legs.hip_y_m: must be >= 0 (the left hips are at +y), got {lg['hip_y_m']}")
+
+    lo = np.empty((4, 3))
+    hi = np.empty((4, 3))
+    for j, key in enumerate(("abduction_range_deg", "hip_range_deg", "knee_range_deg")):
+        lo[:, j], hi[:, j] = _range(src, f"legs.{key}", lg[key])
+    hip = np.stack([LEG_END * lg["hip_x_m"], LEG_SIDE * lg["hip_y_m"], np.full(4, lg["hip_z_m"])], axis=1)
+    mount = CameraMount(
+        pan_axis_xyz=tuple(float(v) for v in cam["pan_axis_xyz_m"]),
+        camera_offset_xyz=tuple(float(v) for v in cam["camera_offset_xyz_m"]),
+        pitch_rad=math.radians(cam["pitch_deg"]),
+        pan_limit_rad=math.radians(cam["pan_limit_deg"]),
+    )
+    tof_mount = TofMount(
+        offset_xyz=tuple(float(v) for v in tof["offset_xyz_m"]),
+        pitch_rad=math.radians(tof["pitch_deg"]),
+        fov_rad=math.radians(tof["fov_deg"]),
+        min_range_m=float(tof["min_range_m"]),
+        max_range_m=float(tof["max_range_m"]),
+        pan_axis_xyz=mount.pan_axis_xyz,
+    )
+    servo = ServoParams(
+        stall_torque_nm=float(sv["stall_torque_nm"]),
+        no_load_speed_rad_s=float(sv["no_load_speed_rad_s"]),
+        kp_nm_per_rad=float(sv["kp_nm_per_rad"]),
+        deadband_rad=math.radians(sv["deadband_deg"]),
+        latency_s=float(sv["latency_s"]),
+        pwm_resolution_rad=math.radians(sv["pwm_resolution_deg"]),
+        armature_kgm2=float(sv["armature_kgm2"]),
+        frictionloss_nm=float(sv["frictionloss_nm"]),
+    )
+    battery = Battery(float(bat["mass_kg"]), float(bat["capacity_mah"]), float(bat["voltage_v"]),
+                      tuple(float(v) for v in bat["size_m"]), tuple(float(v) for v in bat["xyz_m"]))
+    prof = RobotProfile(
+        name=str(d["name"]),
+        description=str(d.get("description", "")),
+        folder=folder,
+        hip_xyz=hip,
+        l_abd=float(lg["l_abd_m"]),
+        l_upper=float(lg["l_upper_m"]),
+        l_lower=float(lg["l_lower_m"]),
+        joint_lower=lo,
+        joint_upper=hi,
+        body_height_m=float(st["body_height_m"]),
+        body_length_m=float(b["length_m"]),
+        body_width_m=float(b["width_m"]),
+        body_thickness_m=float(b["height_m"]),
+        foot_offset_xy=(float(st["foot_x_offset_m"]), float(st["foot_y_offset_m"])),
+        camera_mount=mount,
+        tof=tof_mount,
+        imu_xyz=np.asarray(imu["xyz_m"], float),
+        battery=battery,
+        max_step_m=float(st["max_step_m"]),
+        servo=servo,
+        foot_radius_m=float(lg["foot_radius_m"]),
+        foot_friction=float(lg["foot_friction"]),
+        masses={"body": float(b["mass_kg"]), "shoulder": float(lg["shoulder_mass_kg"]),
+                "upper": float(lg["upper_mass_kg"]), "lower": float(lg["lower_mass_kg"]),
+                "camera": float(cam["camera_mass_kg"]), "pan_servo": float(cam["pan_servo_mass_kg"]),
+                "battery": float(bat["mass_kg"])},
+        com_xyz=np.asarray(b.get("com_xyz_m", [0.0, 0.0, 0.0]), float),
+    )
+    # The nominal stance must be reachable, or nothing else will work.
+    from quadnav.errors import Unreachable
+
+    try:
+        prof.stance_q  # noqa: B018
+    except Unreachable as exc:
+        raise InvalidConfig(f"{src}: stance: nominal stance is not reachable ({exc})") from None
+    return prof
+
+
+# ---- MJCF generation ----------------------------------------------------------------------------
+
+def _f(*v: float, digits: int = 6) -> str:
+    return " ".join(f"{x:.{digits}g}" if abs(x) > 1e-12 else "0" for x in v)
+
+
+def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).ravel())
+    return q
+
+
+def build_mjcf(profile: RobotProfile, *, timestep_s: float = 0.002, impratio: float = 10.0) -> str:
+    """Generate the robot's MJCF (MuJoCo XML) from its profile.
+
+    The model has a top-level body ``base`` with a freejoint, joints and position actuators
+    ``<leg>_<joint>`` (``FR_abduction``, ``FR_hip``, ``FR_knee``, ...), sphere feet (geoms and
+    sites) ``foot_<leg>``, sites ``imu``, ``camera_pan`` (on the pan axis), ``camera`` (optical
+    frame at pan 0: x right, y down, z forward) and ``tof`` (beam along +z), and the keyframe
+    ``stand`` with the feet just touching a floor at z = 0 (:data:`STAND_PENETRATION_M` in).
+    Robot geoms are in collision class ``contype=2, conaffinity=1``: they collide with ordinary
+    geoms (contype 1) but not with each other. Servos: ``position`` actuators with
+    ``forcerange = +-stall``, joint damping
+    ``stall / no-load speed``, armature, frictionloss and actuator ``delay`` = latency (history
+    buffer long enough for :data:`MAX_LATENCY_S`, so the delay can be changed on the compiled
+    model).
+
+    Parameters
+    ----------
+    profile : RobotProfile
+    timestep_s : float
+        Physics time step written to ``<option>`` [s].
+    impratio : float
+        Ratio of frictional to normal constraint impedance (elliptic cones).
+
+    Returns
+    -------
+    str
+        The MJCF text (what ``robot.xml`` holds).
+    """
+    from quadnav.gait.kinematics import leg_fk
+
+    p = profile
+    sv = p.servo
+    m = p.masses
+    nsample = int(math.ceil(MAX_LATENCY_S / timestep_s)) + 2
+    stance_q = p.stance_q
+    # Feet 0.2 mm into the floor: touching (contacts active from the first step) without a kick.
+    z0 = p.body_height_m + p.foot_radius_m - STAND_PENETRATION_M
+    lines: list[str] = []
+    add = lines.append
+    add(f'<mujoco model="{p.name}">')
+    add(f"  <!-- Generated by quadnav.robots.build_mjcf from {p.name}/robot.toml: do not edit by hand. -->")
+    add('  <compiler angle="radian" autolimits="true"/>')
+    add(f'  <option timestep="{timestep_s:g}" integrator="implicitfast" cone="elliptic" impratio="{impratio:g}"/>')
+    add("  <default>")
+    add('    <default class="robot">')
+    add(f'      <geom contype="2" conaffinity="1" condim="3" friction="{p.foot_friction:g} 0.005 0.0001" '
+        'solref="0.01 1" solimp="0.9 0.95 0.001" rgba="0.85 0.85 0.8 1"/>')
+    add(f'      <joint type="hinge" damping="{sv.damping_nms:.6g}" armature="{sv.armature_kgm2:g}" '
+        f'frictionloss="{sv.frictionloss_nm:g}"/>')
+    add(f'      <position kp="{sv.kp_nm_per_rad:g}" forcerange="{_f(-sv.stall_torque_nm, sv.stall_torque_nm)}" '
+        f'delay="{sv.latency_s:g}" nsample="{nsample}"/>')
+    add('      <site group="3" size="0.005"/>')
+    add("    </default>")
+    add("  </default>")
+    add("  <worldbody>")
+    add(f'    <body name="base" pos="0 0 {z0:.6g}" childclass="robot">')
+    add('      <freejoint name="base"/>')
+    hx, hy, hz = p.body_length_m / 2, p.body_width_m / 2, p.body_thickness_m / 2
+    add(f'      <geom name="body" type="box" size="{_f(hx, hy, hz)}" pos="{_f(*p.com_xyz)}" mass="{m["body"]:g}"/>')
+    bs = np.asarray(p.battery.size_m) / 2
+    add(f'      <geom name="battery" type="box" size="{_f(*bs)}" pos="{_f(*p.battery.xyz_m)}" '
+        f'mass="{m["battery"]:g}" rgba="0.2 0.3 0.8 1"/>')
+    cm = p.camera_mount
+    pan = np.asarray(cm.pan_axis_xyz)
+    add(f'      <geom name="pan_servo" type="box" size="0.011 0.006 0.011" pos="{_f(*(pan - [0, 0, 0.011]))}" '
+        f'mass="{m["pan_servo"]:g}" rgba="0.1 0.1 0.1 1"/>')
+    # OAK-D: 91 x 28 x 17.5 mm, optical axis pitched down, centred on the optical centre.
+    T_cam = cm.T_body_camera(0.0)
+    q_head = _quat_from_matrix(T_cam[:3, :3] @ np.array([[0, -1, 0], [0, 0, -1], [1, 0, 0]]))
+    add(f'      <geom name="camera_head" type="box" size="0.009 0.0455 0.014" pos="{_f(*T_cam[:3, 3])}" '
+        f'quat="{_f(*q_head)}" mass="{m["camera"]:g}" rgba="0.15 0.15 0.15 1"/>')
+    add(f'      <site name="imu" pos="{_f(*p.imu_xyz)}"/>')
+    add(f'      <site name="camera_pan" pos="{_f(*pan)}"/>')
+    add(f'      <site name="camera" pos="{_f(*T_cam[:3, 3])}" quat="{_f(*_quat_from_matrix(T_cam[:3, :3]))}"/>')
+    T_tof = p.tof.T_body_tof(0.0)
+    add(f'      <site name="tof" pos="{_f(*T_tof[:3, 3])}" quat="{_f(*_quat_from_matrix(T_tof[:3, :3]))}"/>')
+    for i, leg in enumerate(LEG_NAMES):
+        s = LEG_SIDE[i]
+        lo, hi = p.joint_lower[i], p.joint_upper[i]
+        add(f'      <body name="{leg}_shoulder" pos="{_f(*p.hip_xyz[i])}">')
+        add(f'        <joint name="{leg}_abduction" axis="1 0 0" range="{_f(lo[0], hi[0])}"/>')
+        add(f'        <geom name="{leg}_shoulder" type="box" size="{_f(0.022, p.l_abd / 2, 0.02)}" '
+            f'pos="{_f(0, s * p.l_abd / 2, 0)}" mass="{m["shoulder"]:g}"/>')
+        add(f'        <body name="{leg}_upper" pos="{_f(0, s * p.l_abd, 0)}">')
+        add(f'          <joint name="{leg}_hip" axis="0 1 0" range="{_f(lo[1], hi[1])}"/>')
+        add(f'          <geom name="{leg}_upper" type="capsule" size="0.013" fromto="{_f(0, 0, 0, 0, 0, -p.l_upper)}" '
+            f'mass="{m["upper"]:g}"/>')
+        add(f'          <body name="{leg}_lower" pos="{_f(0, 0, -p.l_upper)}">')
+        add(f'            <joint name="{leg}_knee" axis="0 1 0" range="{_f(lo[2], hi[2])}"/>')
+        r_shin = min(0.008, 0.7 * p.foot_radius_m)
+        add(f'            <geom name="{leg}_lower" type="capsule" size="{r_shin:g}" '
+            f'fromto="{_f(0, 0, 0, 0, 0, -p.l_lower)}" mass="{0.8 * m["lower"]:g}"/>')
+        add(f'            <geom name="foot_{leg}" type="sphere" size="{p.foot_radius_m:g}" '
+            f'pos="{_f(0, 0, -p.l_lower)}" mass="{0.2 * m["lower"]:g}" rgba="0.1 0.1 0.1 1"/>')
+        add(f'            <site name="foot_{leg}" pos="{_f(0, 0, -p.l_lower)}"/>')
+        add("          </body>")
+        add("        </body>")
+        add("      </body>")
+    add("    </body>")
+    add("  </worldbody>")
+    add("  <actuator>")
+    for i, leg in enumerate(LEG_NAMES):
+        for j, jn in enumerate(JOINT_NAMES):
+            add(f'    <position name="{leg}_{jn}" joint="{leg}_{jn}" class="robot" '
+                f'ctrlrange="{_f(p.joint_lower[i, j], p.joint_upper[i, j])}"/>')
+    add("  </actuator>")
+    add("  <sensor>")
+    add('    <framequat name="imu_quat" objtype="site" objname="imu"/>')
+    add('    <gyro name="imu_gyro" site="imu"/>')
+    add('    <accelerometer name="imu_accel" site="imu"/>')
+    add("  </sensor>")
+    qj = stance_q.ravel()
+    assert np.allclose(leg_fk(p, stance_q)[:, 2], -p.body_height_m)
+    add("  <keyframe>")
+    add(f'    <key name="stand" qpos="{_f(0, 0, z0, 1, 0, 0, 0, *qj, digits=12)}" ctrl="{_f(*qj, digits=12)}"/>')
+    add("  </keyframe>")
+    add("</mujoco>")
+    return "\n".join(lines) + "\n"
+
+
+def build_scene_mjcf(profile: RobotProfile, robot_file: str = "robot.xml") -> str:
+    """A standalone scene: a floor, a light and the robot (``<include>`` of ``robot_file``)."""
+    return (
+        f'<mujoco model="{profile.name}_scene">\n'
+        "  <!-- Generated by quadnav.robots.build_scene_mjcf: floor + robot for quick standalone use. -->\n"
+        f'  <include file="{robot_file}"/>\n'
+        "  <visual><headlight diffuse=\"0.6 0.6 0.6\" ambient=\"0.3 0.3 0.3\"/></visual>\n"
+        "  <asset>\n"
+        '    <texture name="grid" type="2d" builtin="checker" rgb1="0.3 0.35 0.4" rgb2="0.45 0.5 0.55" '
+        'width="256" height="256"/>\n'
+        '    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>\n'
+        "  </asset>\n"
+        "  <worldbody>\n"
+        '    <light pos="0 0 3" dir="0 0 -1" directional="true"/>\n'
+        f'    <geom name="floor" type="plane" size="10 10 0.1" material="grid" friction="{profile.foot_friction:g} '
+        '0.005 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001"/>\n'
+        "  </worldbody>\n"
+        "</mujoco>\n"
+    )
+
+
+def write_mjcf(profile: RobotProfile, folder: str | Path | None = None) -> tuple[Path, Path]:
+    """Regenerate ``robot.xml`` and ``scene.xml`` in the profile's folder (or ``folder``)."""
+    out = Path(folder) if folder is not None else profile.folder
+    if out is None:
+        raise InvalidConfig("profile has no folder; pass folder=")
+    robot, scene = out / "robot.xml", out / "scene.xml"
+    robot.write_text(build_mjcf(profile), encoding="utf-8")
+    scene.write_text(build_scene_mjcf(profile), encoding="utf-8")
+    return robot, scene
