@@ -107,6 +107,10 @@ class PlanningConfig:
     rdp_epsilon_m: float = 0.05
     footprint_check: bool = True
     goal_tolerance_m: float = 0.1
+    goal_policy: Literal["error", "nearest", "project"] = "error"
+    footprint: Literal["circle", "rectangle"] = "circle"
+    robot_half_length_m: float = 0.2
+    max_refinements: int = 8
 
 
 @dataclass(frozen=True)

@@ -236,6 +236,8 @@ class VoxelGrid:
         Edge length w [m].
     origin : ndarray, shape (3,)
         Body-frame coordinates [m] of the corner of voxel (0, 0, 0).
+    floor_count : ndarray, shape (nx, ny, nz), int32, optional
+        Number of floor points (ground-mask pixels) in each voxel.
     """
 
     density: np.ndarray
@@ -243,9 +245,12 @@ class VoxelGrid:
     occupied: np.ndarray
     voxel_size: float
     origin: np.ndarray
+    floor_count: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for name in ("density", "max_height", "occupied"):
+        for name in ("density", "max_height", "occupied", "floor_count"):
+            if getattr(self, name) is None:
+                continue
             a = np.asarray(getattr(self, name))
             if a.ndim != 3:
                 raise InvalidInput(f"VoxelGrid.{name} must be 3-D, got shape {a.shape}")
@@ -431,9 +436,16 @@ class CostMap:
     origin : tuple of float
         (x, y) [m] of the corner of cell (0, 0).
     inflation_radius_m : float
-        Radius used to build ``inflated`` [m].
+        Radius of the soft clearance penalty (Nav2's ``inflation_radius``) [m].
     frame : str
         Frame of the grid.
+    unknown : ndarray, shape (nx, ny), bool, optional
+        Cells that are lethal because they are unknown / out of view (not a real obstacle).
+    penalty : ndarray, shape (nx, ny), float32, optional
+        Soft clearance penalty in [0, 1] (1 at the inscribed radius, Nav2-style exponential decay,
+        0 beyond ``inflation_radius_m``); used by the ``additive`` planner mode.
+    robot_half_width_m : float
+        Hard inflation radius: ``inflated = clearance <= robot_half_width_m`` [m].
     """
 
     lethal: np.ndarray
@@ -445,10 +457,12 @@ class CostMap:
     inflation_radius_m: float
     frame: str = "body"
     unknown: np.ndarray | None = None
+    penalty: np.ndarray | None = None
+    robot_half_width_m: float = float("nan")
 
     def __post_init__(self) -> None:
         shape = np.asarray(self.lethal).shape
-        for name in ("lethal", "inflated", "clearance", "elevation", "unknown"):
+        for name in ("lethal", "inflated", "clearance", "elevation", "unknown", "penalty"):
             a = getattr(self, name)
             if a is None:
                 continue

@@ -1,0 +1,281 @@
+"""Numba kernels of the planning stage (private; use :mod:`quadnav.planning.astar` and friends).
+
+The A* core is *resumable*: all of its state (per-cell labels, the binary heap, counters) lives
+in arrays the caller allocates, and :func:`astar_chunk` runs at most ``max_steps`` expansions
+before returning. The Python wrapper calls it in chunks so that it can honour a wall-clock
+budget (numba kernels cannot read the clock).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadnav._jit import njit
+
+# Modes of the A* core.
+MODE_PLAIN = 0     # step = length; priority = g + h
+MODE_ADDITIVE = 1  # step = a*len + c*len*mean(penalty) + d*|dh|; priority = cost + b*h
+MODE_PAPER = 2     # label = a*g - c*f + d*k with f the running minimum clearance; priority = label + b*h
+
+HEUR_EUCLIDEAN = 0
+HEUR_MANHATTAN = 1
+HEUR_MINKOWSKI = 2
+HEUR_OCTILE = 3
+
+# Return codes of astar_chunk.
+FOUND = 0
+EXHAUSTED = 1
+CONTINUE = 2
+
+# State slots.
+S_HEAP = 0
+S_EXPANSIONS = 1
+S_FOUND = 2
+S_NEXP = 3
+
+_DI = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
+_DJ = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
+
+
+@njit(inline="always")
+def _heap_push(keys, nodes, size, key, node):
+    i = size
+    keys[i] = key
+    nodes[i] = node
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        nodes[i] = nodes[parent]
+        i = parent
+    keys[i] = key
+    nodes[i] = node
+    return size + 1
+
+
+@njit(inline="always")
+def _heap_pop(keys, nodes, size):
+    top_node = nodes[0]
+    size -= 1
+    if size > 0:
+        key = keys[size]
+        node = nodes[size]
+        i = 0
+        while True:
+            child = 2 * i + 1
+            if child >= size:
+                break
+            if child + 1 < size and keys[child + 1] < keys[child]:
+                child += 1
+            if keys[child] >= key:
+                break
+            keys[i] = keys[child]
+            nodes[i] = nodes[child]
+            i = child
+        keys[i] = key
+        nodes[i] = node
+    return top_node, size
+
+
+@njit(inline="always")
+def _heuristic(i, j, gi, gj, heur, p, res, tol, explore, nx, ny):
+    if explore:
+        # Euclidean distance to the nearest map border cell: a lower bound of the distance to
+        # any free border cell, 1-Lipschitz, hence consistent.
+        m = min(min(i, nx - 1 - i), min(j, ny - 1 - j))
+        return m * res
+    di = abs(i - gi) * res
+    dj = abs(j - gj) * res
+    if heur == HEUR_EUCLIDEAN:
+        h = np.sqrt(di * di + dj * dj)
+    elif heur == HEUR_MANHATTAN:
+        h = di + dj
+    elif heur == HEUR_OCTILE:
+        h = max(di, dj) + (np.sqrt(2.0) - 1.0) * min(di, dj)
+    else:
+        h = (di ** p + dj ** p) ** (1.0 / p)
+    h -= tol
+    return h if h > 0.0 else 0.0
+
+
+@njit
+def astar_init(start, cost, glen, ksum, fmin, pen, parent, closed, heap_keys, heap_nodes, state,
+               clearance, mode, c):
+    """Reset the labels and push ``start`` (flat index)."""
+    cost[:] = np.inf
+    glen[:] = 0.0
+    ksum[:] = 0.0
+    fmin[:] = np.inf
+    pen[:] = 0.0
+    parent[:] = -1
+    closed[:] = 0
+    fmin[start] = clearance[start]
+    if mode == MODE_PAPER:
+        cost[start] = -c * clearance[start]
+    else:
+        cost[start] = 0.0
+    state[S_HEAP] = _heap_push(heap_keys, heap_nodes, 0, cost[start], start)
+    state[S_EXPANSIONS] = 0
+    state[S_FOUND] = -1
+    state[S_NEXP] = 0
+
+
+@njit
+def astar_chunk(nx, ny, blocked, clearance, elevation, penalty, goal_mask, gi, gj, explore, mode, heur, p,
+                a, b, c, d, res, tol, min_clear, cost, glen, ksum, fmin, pen, parent, closed,
+                heap_keys, heap_nodes, state, record, expanded, max_steps):
+    """Run up to ``max_steps`` expansions of the A* core.
+
+    Cells are flat indices ``i * ny + j``. ``blocked`` (uint8) cells and cells with
+    ``clearance < min_clear`` are never entered. A diagonal step is allowed only when both
+    orthogonal neighbours are enterable (no corner cutting). The search stops when a cell with
+    ``goal_mask`` set is popped.
+
+    Returns FOUND (``state[S_FOUND]`` holds the goal cell), EXHAUSTED (open list empty) or
+    CONTINUE (step budget of this chunk used up; call again to resume).
+    """
+    sqrt2 = np.sqrt(2.0)
+    size = state[S_HEAP]
+    steps = 0
+    while size > 0:
+        if steps >= max_steps:
+            state[S_HEAP] = size
+            return CONTINUE
+        u, size = _heap_pop(heap_keys, heap_nodes, size)
+        if closed[u]:
+            continue  # stale duplicate (lazy deletion)
+        closed[u] = 1
+        steps += 1
+        state[S_EXPANSIONS] += 1
+        if record:
+            expanded[state[S_NEXP]] = u
+            state[S_NEXP] += 1
+        if goal_mask[u]:
+            state[S_FOUND] = u
+            state[S_HEAP] = size
+            return FOUND
+        ui = u // ny
+        uj = u - ui * ny
+        for k in range(8):
+            vi = ui + _DI[k]
+            vj = uj + _DJ[k]
+            if vi < 0 or vi >= nx or vj < 0 or vj >= ny:
+                continue
+            v = vi * ny + vj
+            if closed[v] or blocked[v] or clearance[v] < min_clear:
+                continue
+            if k >= 4:
+                o1 = ui * ny + vj
+                o2 = vi * ny + uj
+                # Corner cutting is judged on obstacles only; the clearance threshold of
+                # paper_exact restricts the cells a path visits, not the corners it passes.
+                if blocked[o1] or blocked[o2]:
+                    continue
+                step = sqrt2 * res
+            else:
+                step = res
+            dh = abs(elevation[v] - elevation[u])
+            ng = glen[u] + step
+            nk = ksum[u] + dh
+            npen = pen[u] + step * 0.5 * (penalty[u] + penalty[v])
+            nf = min(fmin[u], clearance[v])
+            if mode == MODE_PLAIN:
+                ncost = ng
+            elif mode == MODE_ADDITIVE:
+                ncost = cost[u] + a * step + c * step * 0.5 * (penalty[u] + penalty[v]) + d * dh
+            else:
+                ncost = a * ng - c * nf + d * nk
+            if ncost < cost[v]:
+                cost[v] = ncost
+                glen[v] = ng
+                ksum[v] = nk
+                pen[v] = npen
+                fmin[v] = nf
+                parent[v] = u
+                h = _heuristic(vi, vj, gi, gj, heur, p, res, tol, explore, nx, ny)
+                if mode == MODE_PLAIN:
+                    key = ncost + h
+                else:
+                    key = ncost + b * h
+                size = _heap_push(heap_keys, heap_nodes, size, key, v)
+    state[S_HEAP] = size
+    return EXHAUSTED
+
+
+@njit
+def trace_path(parent, goal, ny):
+    """Cells (K, 2) from the start to ``goal`` by following ``parent``."""
+    n = 0
+    v = goal
+    while v >= 0:
+        n += 1
+        v = parent[v]
+    out = np.empty((n, 2), dtype=np.int64)
+    v = goal
+    for k in range(n - 1, -1, -1):
+        out[k, 0] = v // ny
+        out[k, 1] = v - (v // ny) * ny
+        v = parent[v]
+    return out
+
+
+@njit
+def rdp_mask(points, epsilon):
+    """Ramer-Douglas-Peucker keep-mask of an (N, 2) polyline (iterative, point-to-segment distance).
+
+    Same rule as GEOS/shapely ``simplify(preserve_topology=False)``: a range is split at the
+    first point of maximum distance to the chord segment if that distance exceeds ``epsilon``.
+    """
+    n = points.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    if n == 0:
+        return keep
+    keep[0] = True
+    keep[n - 1] = True
+    stack = np.empty((n, 2), dtype=np.int64)
+    top = 0
+    stack[0, 0] = 0
+    stack[0, 1] = n - 1
+    top = 1
+    while top > 0:
+        top -= 1
+        i0 = stack[top, 0]
+        i1 = stack[top, 1]
+        if i1 - i0 < 2:
+            continue
+        ax = points[i0, 0]
+        ay = points[i0, 1]
+        bx = points[i1, 0]
+        by = points[i1, 1]
+        dx = bx - ax
+        dy = by - ay
+        l2 = dx * dx + dy * dy
+        dmax = -1.0
+        imax = i0
+        for k in range(i0 + 1, i1):
+            px = points[k, 0] - ax
+            py = points[k, 1] - ay
+            if l2 > 0.0:
+                t = (px * dx + py * dy) / l2
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+            else:
+                t = 0.0
+            ex = px - t * dx
+            ey = py - t * dy
+            dist = np.sqrt(ex * ex + ey * ey)
+            if dist > dmax:
+                dmax = dist
+                imax = k
+        if dmax > epsilon:
+            keep[imax] = True
+            stack[top, 0] = i0
+            stack[top, 1] = imax
+            top += 1
+            stack[top, 0] = imax
+            stack[top, 1] = i1
+            top += 1
+    return keep

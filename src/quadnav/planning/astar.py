@@ -1,0 +1,336 @@
+"""Enhanced A* (paper 4.5.1): one numba core, four modes.
+
+The paper ranks partial paths ending in ``n`` by
+
+    cost(n) = a*g(n) + b*h(n) - c*f(n) + d*k(n)
+
+with ``g`` the path length, ``h`` a distance to the goal (Euclidean, Manhattan or Minkowski-p),
+``f`` the minimum clearance (distance to the nearest obstacle) along the path so far and ``k``
+the sum of absolute height differences along the path. quadnav offers:
+
+``plain``
+    Length only (``g + h``), the baseline of the paper's Figures 19-20.
+``paper``
+    The paper's rule, literally: a best-first search with one label per cell (``a*g - c*f +
+    d*k``) and a closed set. Because ``f`` is a running *minimum*, the objective is not a sum of
+    step costs, Bellman's principle does not hold, and the search is a heuristic: the path it
+    returns can be worse, on its own objective, than another path (a prefix that is worse at a
+    cell can have a better completion). It is kept for fidelity and measured against
+    ``paper_exact`` in the benchmarks.
+``paper_exact``
+    The exact minimum of the same objective over all paths (see :func:`paper_exact_search`).
+``additive``
+    Nav2-style: the clearance term becomes a per-step cost ``c * len * penalty(clearance)``
+    with ``penalty`` the exponential inflation decay of :func:`~quadnav.planning.costmap.
+    inflation_penalty`. Every step cost is positive, so A* with a consistent heuristic is
+    optimal. The default.
+
+All modes search an 8-connected grid with true step lengths (``res`` and ``sqrt(2)*res``),
+never enter an ``inflated`` cell and never cut the corner of one diagonally.
+
+Optimality of ``additive`` (and ``plain``) needs ``b * h`` to be consistent: Euclidean,
+octile or Minkowski with ``p >= 2`` distances and ``b <= a`` (``plain``: always weight 1).
+Manhattan (and Minkowski ``p < 2``) over-estimates diagonal moves; the paper tried it, and
+quadnav allows it, but then the search is greedy and not optimal.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadnav._jit import register_warmup
+from quadnav.errors import InvalidInput
+from quadnav.planning import _kernels as K
+from quadnav.types import CostMap, PlanStatus
+
+__all__ = ["MODES", "HEURISTICS", "SearchOutcome", "astar_search", "paper_exact_search", "path_terms",
+           "objective_value"]
+
+MODES = ("additive", "paper", "paper_exact", "plain")
+HEURISTICS = {"euclidean": K.HEUR_EUCLIDEAN, "manhattan": K.HEUR_MANHATTAN, "minkowski": K.HEUR_MINKOWSKI,
+              "octile": K.HEUR_OCTILE}
+_MODE_CODE = {"plain": K.MODE_PLAIN, "additive": K.MODE_ADDITIVE, "paper": K.MODE_PAPER}
+_CHUNK = 32768
+
+
+@dataclass
+class SearchOutcome:
+    """What one search returned (internal to the planning package, wrapped by ``plan``)."""
+
+    status: PlanStatus
+    cells: np.ndarray
+    expansions: int
+    expanded: np.ndarray | None = None
+    message: str = ""
+    objective: float = float("nan")
+
+
+class _Workspace:
+    """Label and heap arrays for one grid size (reused across the searches of ``paper_exact``)."""
+
+    def __init__(self, n: int, record: bool) -> None:
+        self.cost = np.empty(n)
+        self.glen = np.empty(n)
+        self.ksum = np.empty(n)
+        self.fmin = np.empty(n)
+        self.pen = np.empty(n)
+        self.parent = np.empty(n, np.int64)
+        self.closed = np.empty(n, np.uint8)
+        self.heap_keys = np.empty(8 * n + 8)
+        self.heap_nodes = np.empty(8 * n + 8, np.int64)
+        self.state = np.zeros(4, np.int64)
+        self.expanded = np.empty(n if record else 1, np.int64)
+
+
+@dataclass
+class _Grid:
+    nx: int
+    ny: int
+    blocked: np.ndarray
+    clearance: np.ndarray
+    elevation: np.ndarray
+    penalty: np.ndarray
+    res: float
+
+    @classmethod
+    def of(cls, cm: CostMap) -> _Grid:
+        nx, ny = cm.shape
+        pen = cm.penalty if cm.penalty is not None else np.zeros(cm.shape, np.float32)
+        return cls(nx, ny, np.ascontiguousarray(cm.inflated, dtype=np.uint8).ravel(),
+                   np.ascontiguousarray(cm.clearance, dtype=np.float64).ravel(),
+                   np.ascontiguousarray(cm.elevation, dtype=np.float64).ravel(),
+                   np.ascontiguousarray(pen, dtype=np.float64).ravel(), float(cm.resolution))
+
+
+def _run(grid: _Grid, ws: _Workspace, start: int, goal_mask: np.ndarray, goal_cell: tuple[int, int], *,
+         explore: bool, mode: str, heuristic: str, minkowski_p: float, a: float, b: float, c: float, d: float,
+         tol: float, min_clear: float, max_expansions: int, deadline: float, record: bool) -> SearchOutcome:
+    code = _MODE_CODE[mode]
+    K.astar_init(start, ws.cost, ws.glen, ws.ksum, ws.fmin, ws.pen, ws.parent, ws.closed, ws.heap_keys,
+                 ws.heap_nodes, ws.state, grid.clearance, code, c)
+    heur = HEURISTICS[heuristic]
+    budget_left = max_expansions
+    timed = np.isfinite(deadline)
+    while True:
+        steps = min(budget_left, _CHUNK) if timed else budget_left
+        before = int(ws.state[K.S_EXPANSIONS])
+        rc = K.astar_chunk(grid.nx, grid.ny, grid.blocked, grid.clearance, grid.elevation, grid.penalty, goal_mask,
+                           goal_cell[0], goal_cell[1], explore, code, heur, float(minkowski_p), a, b, c, d, grid.res,
+                           tol, min_clear, ws.cost, ws.glen, ws.ksum, ws.fmin, ws.pen, ws.parent, ws.closed,
+                           ws.heap_keys, ws.heap_nodes, ws.state, record, ws.expanded, steps)
+        budget_left -= int(ws.state[K.S_EXPANSIONS]) - before
+        expanded = ws.expanded[: ws.state[K.S_NEXP]].copy() if record else None
+        n_exp = int(ws.state[K.S_EXPANSIONS])
+        if rc == K.FOUND:
+            goal = int(ws.state[K.S_FOUND])
+            cells = K.trace_path(ws.parent, goal, grid.ny)
+            return SearchOutcome(PlanStatus.SUCCESS, cells, n_exp, expanded, objective=float(ws.cost[goal]))
+        if rc == K.EXHAUSTED:
+            return SearchOutcome(PlanStatus.NO_PATH, np.zeros((0, 2), np.int64), n_exp, expanded,
+                                 "no path: every reachable free cell was expanded")
+        if budget_left <= 0:
+            return SearchOutcome(PlanStatus.BUDGET_EXCEEDED, np.zeros((0, 2), np.int64), n_exp, expanded,
+                                 f"expansion budget of {max_expansions} used up")
+        if time.perf_counter() > deadline:
+            return SearchOutcome(PlanStatus.BUDGET_EXCEEDED, np.zeros((0, 2), np.int64), n_exp, expanded,
+                                 f"time budget exceeded after {n_exp} expansions")
+
+
+def _cell_index(cm: CostMap, cell) -> tuple[int, int]:
+    cell = np.asarray(cell)
+    if cell.shape != (2,) or not np.issubdtype(cell.dtype, np.integer):
+        raise InvalidInput(f"a cell must be 2 integers (row, col), got {cell!r}")
+    i, j = int(cell[0]), int(cell[1])
+    nx, ny = cm.shape
+    if not (0 <= i < nx and 0 <= j < ny):
+        raise InvalidInput(f"cell {(i, j)} is outside the {nx}x{ny} grid")
+    return i, j
+
+
+def astar_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, goal_cell=None, explore: bool = False,
+                 mode: str = "additive", heuristic: str = "euclidean", minkowski_p: float = 3.0, a: float = 1.0,
+                 b: float = 1.0, c: float = 0.5, d: float = 2.0, goal_tolerance_m: float = 0.0,
+                 min_clearance_m: float = -np.inf, max_expansions: int = 1_000_000,
+                 time_limit_s: float | None = None, record_expanded: bool = False,
+                 _grid: _Grid | None = None, _ws: _Workspace | None = None) -> SearchOutcome:
+    """One A* search on a cost map (modes ``plain``, ``additive``, ``paper``).
+
+    Low-level: no start/goal policies (see :func:`quadnav.planning.planner.plan`).
+
+    Parameters
+    ----------
+    costmap : CostMap
+    start_cell : (int, int)
+        Start (row, col); must not be inflated.
+    goal_mask : ndarray, shape (nx, ny), bool
+        The search ends at the first goal cell it expands (multi-goal search).
+    goal_cell : (int, int), optional
+        Target of the heuristic; required unless ``explore``.
+    explore : bool
+        Use the distance to the map border as heuristic (goal cells are border cells).
+    goal_tolerance_m : float
+        Subtracted from the heuristic (goal cells form a disc of this radius).
+    min_clearance_m : float
+        Cells with a clearance below this are treated as blocked (used by ``paper_exact``).
+
+    Returns
+    -------
+    SearchOutcome
+        ``cells`` (K, 2) int64, start first; ``objective`` is the label of the goal cell.
+    """
+    if mode not in _MODE_CODE:
+        raise InvalidInput(f"astar_search mode must be one of {sorted(_MODE_CODE)}, got {mode!r}")
+    if heuristic not in HEURISTICS:
+        raise InvalidInput(f"heuristic must be one of {sorted(HEURISTICS)}, got {heuristic!r}")
+    grid = _grid or _Grid.of(costmap)
+    ws = _ws or _Workspace(grid.nx * grid.ny, record_expanded)
+    si, sj = _cell_index(costmap, start_cell)
+    gm = np.ascontiguousarray(goal_mask, dtype=np.uint8).ravel()
+    if gm.size != grid.nx * grid.ny:
+        raise InvalidInput(f"goal_mask must have shape {costmap.shape}")
+    gc = (0, 0) if goal_cell is None else _cell_index(costmap, goal_cell)
+    if goal_cell is None and not explore:
+        raise InvalidInput("goal_cell is required unless explore=True")
+    deadline = np.inf if time_limit_s is None else time.perf_counter() + float(time_limit_s)
+    return _run(grid, ws, si * grid.ny + sj, gm, gc, explore=explore, mode=mode, heuristic=heuristic,
+                minkowski_p=minkowski_p, a=a, b=b, c=c, d=d, tol=goal_tolerance_m, min_clear=min_clearance_m,
+                max_expansions=max_expansions, deadline=deadline, record=record_expanded)
+
+
+def path_terms(costmap: CostMap, cells: np.ndarray) -> dict[str, float]:
+    """The paper's terms of a cell path, computed the same way for every mode.
+
+    Returns
+    -------
+    dict
+        ``g`` true length [m], ``k`` sum of |height differences| [m], ``f`` minimum clearance
+        along the path (start and goal included) [m], ``penalty`` the integral of the soft
+        clearance penalty along the path (the additive mode's clearance term, [m]).
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    if len(cells) == 0:
+        return {"g": float("nan"), "k": float("nan"), "f": float("nan"), "penalty": float("nan")}
+    res = costmap.resolution
+    steps = np.diff(cells, axis=0)
+    lens = np.where(np.abs(steps).sum(axis=1) == 2, np.sqrt(2.0) * res, res) if len(steps) else np.zeros(0)
+    elev = np.asarray(costmap.elevation, dtype=np.float64)[cells[:, 0], cells[:, 1]]
+    cl = np.asarray(costmap.clearance, dtype=np.float64)[cells[:, 0], cells[:, 1]]
+    pen = (np.zeros(len(cells)) if costmap.penalty is None
+           else np.asarray(costmap.penalty, dtype=np.float64)[cells[:, 0], cells[:, 1]])
+    return {"g": float(lens.sum()), "k": float(np.abs(np.diff(elev)).sum()), "f": float(cl.min()),
+            "penalty": float((lens * 0.5 * (pen[1:] + pen[:-1])).sum())}
+
+
+def objective_value(terms: dict[str, float], mode: str, *, a: float, c: float, d: float) -> float:
+    """The objective ``mode`` minimises, evaluated on :func:`path_terms` (h = 0 at the goal).
+
+    ``plain``: g; ``additive``: a*g + c*penalty + d*k; ``paper`` / ``paper_exact``: a*g - c*f + d*k.
+    """
+    if mode == "plain":
+        return terms["g"]
+    if mode == "additive":
+        return a * terms["g"] + c * terms["penalty"] + d * terms["k"]
+    return a * terms["g"] - c * terms["f"] + d * terms["k"]
+
+
+def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, goal_cell=None,
+                       explore: bool = False, a: float = 1.0, c: float = 0.5, d: float = 2.0,
+                       goal_tolerance_m: float = 0.0, max_expansions: int = 1_000_000,
+                       time_limit_s: float | None = None, record_expanded: bool = False) -> SearchOutcome:
+    """Exact minimiser of the paper's objective ``J(P) = a*g(P) - c*f(P) + d*k(P)``.
+
+    (``h`` vanishes at the goal, so ``b`` does not change which path is best.)
+
+    Method (a sweep over clearance thresholds). Let ``D(L)`` be the minimum of the additive
+    cost ``a*g + d*k`` over paths that use only cells with clearance ``>= L`` (one ordinary A*
+    with the consistent heuristic ``a * euclidean``, cells below ``L`` blocked). Then
+
+        J* = min over levels L of  D(L) - c*L.
+
+    Proof (``c >= 0``). Let ``P*`` be optimal and ``L* = f(P*)``. ``P*`` is allowed at level
+    ``L*``, so ``D(L*) - c*L* <= a*g(P*) + d*k(P*) - c*f(P*) = J*``. Conversely, the path
+    ``P_L`` achieving ``D(L)`` has ``f(P_L) >= L``, so ``J* <= J(P_L) <= D(L) - c*L``. ∎
+
+    Only a few levels need a search. ``D`` is non-decreasing in ``L``. Sweeping upwards, the
+    search at level ``L`` returns a path with minimum clearance ``m >= L``; every level in
+    ``[L, m]`` has the same ``D`` and the best of them is ``m``, so the next level to try is the
+    next clearance value above ``m``. The sweep stops when no path exists or when
+    ``D(L) - c*L_max >= best`` (``L_max``: the largest clearance any path can keep, bounded by
+    the start's and the goal cells' clearance), since no higher level can then do better.
+    The returned path is the one whose ``J`` (evaluated by :func:`path_terms`) is lowest.
+
+    Returns
+    -------
+    SearchOutcome
+        ``objective`` is ``J`` of the returned path; ``expansions`` sums all sweeps.
+    """
+    if c < 0:
+        raise InvalidInput("paper_exact needs c >= 0")
+    grid = _Grid.of(costmap)
+    ws = _Workspace(grid.nx * grid.ny, record_expanded)
+    deadline = np.inf if time_limit_s is None else time.perf_counter() + float(time_limit_s)
+    si, sj = _cell_index(costmap, start_cell)
+    gm = np.ascontiguousarray(goal_mask, dtype=bool)
+    cl = np.asarray(costmap.clearance, dtype=np.float64)
+    goal_cl = cl[gm & ~np.asarray(costmap.inflated)]
+    l_max = min(cl[si, sj], goal_cl.max()) if goal_cl.size else -np.inf
+    level = -np.inf
+    best: SearchOutcome | None = None
+    best_j = np.inf
+    total = 0
+    expanded_all: list[np.ndarray] = []
+    sweeps = 0
+    while True:
+        budget = max_expansions - total
+        remaining = None if not np.isfinite(deadline) else max(deadline - time.perf_counter(), 0.0)
+        out = astar_search(costmap, (si, sj), gm, goal_cell=goal_cell, explore=explore, mode="additive",
+                           heuristic="euclidean", a=a, b=a, c=0.0, d=d, goal_tolerance_m=goal_tolerance_m,
+                           min_clearance_m=level, max_expansions=max(budget, 0), time_limit_s=remaining,
+                           record_expanded=record_expanded, _grid=grid, _ws=ws)
+        sweeps += 1
+        total += out.expansions
+        if out.expanded is not None:
+            expanded_all.append(out.expanded)
+        if out.status is PlanStatus.BUDGET_EXCEEDED:
+            exp = np.concatenate(expanded_all) if expanded_all else None
+            return SearchOutcome(PlanStatus.BUDGET_EXCEEDED, np.zeros((0, 2), np.int64), total, exp,
+                                 f"paper_exact: budget exceeded in sweep {sweeps}")
+        if out.status is PlanStatus.NO_PATH:
+            break
+        terms = path_terms(costmap, out.cells)
+        j = objective_value(terms, "paper_exact", a=a, c=c, d=d)
+        if j < best_j:
+            best_j, best = j, out
+        d_level = a * terms["g"] + d * terms["k"]
+        if c == 0 or d_level - c * l_max >= best_j:
+            break
+        level = float(np.nextafter(terms["f"], np.inf))
+        if level > l_max:
+            break
+    exp = None
+    if record_expanded and expanded_all:
+        exp = np.concatenate(expanded_all)
+    if best is None:
+        return SearchOutcome(PlanStatus.NO_PATH, np.zeros((0, 2), np.int64), total, exp,
+                             "no path: every reachable free cell was expanded")
+    return SearchOutcome(PlanStatus.SUCCESS, best.cells, total, exp, f"paper_exact: {sweeps} clearance sweeps",
+                         objective=best_j)
+
+
+@register_warmup
+def _warmup() -> None:
+    from quadnav.planning.costmap import build_costmap
+    from quadnav.types import HeightMap
+
+    elev = np.zeros((6, 6), np.float32)
+    elev[2, 2] = np.nan
+    cm = build_costmap(HeightMap({"elevation": elev}, 0.1, (0.0, 0.0)), robot_half_width_m=0.05,
+                       inflation_radius_m=0.2)
+    gm = np.zeros((6, 6), bool)
+    gm[5, 5] = True
+    for mode in _MODE_CODE:
+        astar_search(cm, (0, 0), gm, goal_cell=(5, 5), mode=mode)
+    K.rdp_mask(np.zeros((3, 2)), 0.1)

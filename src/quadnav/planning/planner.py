@@ -1,0 +1,308 @@
+"""The planning stage: height map -> cost map -> enhanced A* -> RDP -> Bezier -> footprint check.
+
+:func:`plan` answers one query (point goal or exploration) with a typed
+:class:`~quadnav.types.PlanResult`; :func:`plan_path` adds the smoothing and the footprint
+check and is what the autonomy loop calls; :func:`plan_from_config` maps a
+:class:`~quadnav.config.PlanningConfig` onto their keyword arguments.
+
+Start policy
+    ``"error"``: a start cell that is inflated gives ``INVALID_START``. ``"escape"``: the
+    search starts from the nearest free cell instead (:func:`~quadnav.planning.goals.escape_cell`)
+    and the returned path is prefixed with the real start cell, so ``cells[0]`` is where the
+    robot is and every later cell is free; ``cost_terms["escape_m"]`` is the escape distance.
+    A start outside the map is always ``INVALID_START``.
+Goal policy (point goals)
+    The goal set is every free cell within ``goal_tolerance_m`` of the goal. If it is empty
+    (goal in an obstacle) or the goal lies outside the map: ``"error"`` gives ``INVALID_GOAL``;
+    ``"nearest"`` uses the reachable free cell closest to the goal point; ``"project"`` does the
+    same but, for a goal outside the map, only considers free border cells (walk to the map's
+    edge towards a far goal).
+Budget
+    ``max_expansions`` (cells expanded, summed over the sweeps of ``paper_exact``) and
+    ``time_limit_s`` (checked every 32768 expansions) give ``BUDGET_EXCEEDED``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from quadnav.errors import InvalidInput
+from quadnav.planning.astar import HEURISTICS, MODES, astar_search, objective_value, paper_exact_search, path_terms
+from quadnav.planning.costmap import build_costmap
+from quadnav.planning.footprint import PathCheck, refine_path
+from quadnav.planning.goals import border_goal_mask, escape_cell, nearest_reachable_cell, point_goal_mask
+from quadnav.types import BezierPath, CostMap, HeightMap, PlanResult, PlanStatus
+
+__all__ = ["plan", "plan_path", "plan_from_config", "PathPlan"]
+
+
+class PathPlan(NamedTuple):
+    """What :func:`plan_path` returns (unpacks as a 4-tuple)."""
+
+    result: PlanResult
+    simplified: np.ndarray
+    bezier: BezierPath | None
+    check: PathCheck | None
+
+
+def _xy(v, name: str) -> np.ndarray:
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name} must be 2 numbers (x, y) [m], got {v!r}") from None
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise InvalidInput(f"{name} must be 2 finite numbers (x, y) [m], got {v!r}")
+    return a
+
+
+def _validate(mode, heuristic, minkowski_p, a, b, c, d, start_policy, goal_policy, max_expansions, time_limit_s,
+              goal_tolerance_m) -> None:
+    if mode not in MODES:
+        raise InvalidInput(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if heuristic not in HEURISTICS:
+        raise InvalidInput(f"heuristic must be one of {', '.join(HEURISTICS)}, got {heuristic!r}")
+    for name, v in (("a", a), ("b", b), ("c", c), ("d", d)):
+        if not (isinstance(v, (int, float, np.floating, np.integer)) and np.isfinite(v) and v >= 0):
+            raise InvalidInput(f"weight {name} must be a finite number >= 0, got {v!r}")
+    if mode in ("additive", "paper", "paper_exact") and a <= 0:
+        raise InvalidInput(f"weight a must be > 0 in mode {mode!r} (the length term keeps step costs positive)")
+    if not (np.isfinite(minkowski_p) and minkowski_p >= 1):
+        raise InvalidInput(f"minkowski_p must be >= 1, got {minkowski_p}")
+    if start_policy not in ("error", "escape"):
+        raise InvalidInput(f"start_policy must be 'error' or 'escape', got {start_policy!r}")
+    if goal_policy not in ("error", "nearest", "project"):
+        raise InvalidInput(f"goal_policy must be 'error', 'nearest' or 'project', got {goal_policy!r}")
+    if int(max_expansions) != max_expansions or max_expansions < 1:
+        raise InvalidInput(f"max_expansions must be a positive integer, got {max_expansions!r}")
+    if time_limit_s is not None and not (np.isfinite(time_limit_s) and time_limit_s > 0):
+        raise InvalidInput(f"time_limit_s must be > 0 or None, got {time_limit_s!r}")
+    if not (np.isfinite(goal_tolerance_m) and goal_tolerance_m >= 0):
+        raise InvalidInput(f"goal_tolerance_m must be >= 0, got {goal_tolerance_m!r}")
+
+
+def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = False, mode: str = "additive",
+         heuristic: str = "euclidean", minkowski_p: float = 3.0, a: float = 1.0, b: float = 1.0, c: float = 0.5,
+         d: float = 2.0, start_policy: str = "escape", goal_policy: str = "error", goal_tolerance_m: float = 0.1,
+         max_expansions: int = 1_000_000, time_limit_s: float | None = 1.0, record_expanded: bool = False,
+         robot_half_width_m: float = 0.15, inflation_radius_m: float = 0.55, cost_scaling_factor: float = 3.0,
+         unknown_is_lethal: bool = True) -> PlanResult:
+    """Plan a grid path with the enhanced A* (paper 4.5.1).
+
+    Parameters
+    ----------
+    grid : HeightMap or CostMap
+        A height map is first turned into a cost map with ``robot_half_width_m``,
+        ``inflation_radius_m``, ``cost_scaling_factor`` and ``unknown_is_lethal``
+        (see :func:`~quadnav.planning.costmap.build_costmap`); a cost map is used as is.
+    start_xy : (float, float)
+        Start [m] in the map's frame.
+    goal_xy : (float, float), optional
+        Point goal [m]; omit it and pass ``explore=True`` to plan to the map's border.
+    explore : bool
+        Exploration: the goal is any known free border cell, chosen by the same cost.
+    mode : {"additive", "paper", "paper_exact", "plain"}
+        See :mod:`quadnav.planning.astar`.
+    heuristic : {"euclidean", "manhattan", "minkowski", "octile"}
+        The distance ``h`` to the goal (``paper_exact`` always uses Euclidean internally; it
+        does not change its optimum). Exploration uses the distance to the map border.
+    minkowski_p : float
+        Exponent of the Minkowski distance (>= 1).
+    a, b, c, d : float
+        Weights of ``a*g + b*h - c*f + d*k`` (all >= 0; ``a > 0`` except in ``plain``). In
+        ``additive`` mode ``c`` weighs the penalty integral instead of ``-f``.
+    start_policy, goal_policy, goal_tolerance_m, max_expansions, time_limit_s
+        See the module docstring. ``time_limit_s=None`` means no time limit.
+    record_expanded : bool
+        Return the expanded cells (for plots).
+
+    Returns
+    -------
+    PlanResult
+        ``cost`` is the objective of ``mode`` evaluated on the returned path
+        (:func:`~quadnav.planning.astar.objective_value`); ``cost_terms`` holds ``g``, ``h``
+        (start to goal), ``f``, ``k``, ``penalty``, ``objective``, ``escape_m`` and, for
+        reference, ``paper_objective`` (``a*g - c*f + d*k``) whatever the mode.
+
+    Raises
+    ------
+    InvalidInput
+        Malformed arguments (NaN start, negative weights, unknown mode, empty map ...).
+    """
+    t0 = time.perf_counter()
+    _validate(mode, heuristic, minkowski_p, a, b, c, d, start_policy, goal_policy, max_expansions, time_limit_s,
+              goal_tolerance_m)
+    if isinstance(grid, HeightMap):
+        cm = build_costmap(grid, robot_half_width_m=robot_half_width_m, inflation_radius_m=inflation_radius_m,
+                           cost_scaling_factor=cost_scaling_factor, unknown_is_lethal=unknown_is_lethal)
+    elif isinstance(grid, CostMap):
+        cm = grid
+    else:
+        raise InvalidInput(f"plan() needs a HeightMap or a CostMap, got {type(grid).__name__}")
+    start = _xy(start_xy, "start_xy")
+    if explore and goal_xy is not None:
+        raise InvalidInput("give either goal_xy or explore=True, not both")
+    if not explore and goal_xy is None:
+        raise InvalidInput("give a goal_xy or explore=True")
+    goal = None if explore else _xy(goal_xy, "goal_xy")
+
+    def fail(status: PlanStatus, msg: str, expansions: int = 0, expanded=None) -> PlanResult:
+        return PlanResult(status, expansions=expansions, time_s=time.perf_counter() - t0, mode=mode, message=msg,
+                          expanded=expanded)
+
+    nx, ny = cm.shape
+    s_cell = tuple(int(v) for v in cm.xy_to_cell(start))
+    if not (0 <= s_cell[0] < nx and 0 <= s_cell[1] < ny):
+        return fail(PlanStatus.INVALID_START,
+                    f"start {tuple(start)} is outside the map (cell {s_cell}, grid {nx}x{ny})")
+    search_start = s_cell
+    escape_m = 0.0
+    if cm.inflated[s_cell]:
+        if start_policy == "error":
+            kind = "an obstacle" if cm.lethal[s_cell] else "the inflated zone of an obstacle"
+            return fail(PlanStatus.INVALID_START, f"start cell {s_cell} lies in {kind}")
+        e = escape_cell(cm, s_cell)
+        if e is None:
+            return fail(PlanStatus.INVALID_START, "no free cell to escape to")
+        search_start = e
+        escape_m = float(np.hypot(e[0] - s_cell[0], e[1] - s_cell[1]) * cm.resolution)
+
+    msg = []
+    if escape_m > 0:
+        msg.append(f"start {s_cell} is inflated; escaped to {search_start} ({escape_m:.3f} m)")
+    if explore:
+        gmask = border_goal_mask(cm)
+        g_cell = None
+        if not gmask.any():
+            return fail(PlanStatus.NO_PATH, "no known free cell on the map border to explore towards")
+        h0 = 0.0
+    else:
+        g_cell = tuple(int(v) for v in cm.xy_to_cell(goal))
+        outside = not (0 <= g_cell[0] < nx and 0 <= g_cell[1] < ny)
+        gmask = None if outside else point_goal_mask(cm, g_cell, goal_tolerance_m=goal_tolerance_m)
+        if outside or not gmask.any():
+            why = (f"goal {tuple(goal)} is outside the map (cell {g_cell}, grid {nx}x{ny})" if outside
+                   else f"goal cell {g_cell} and every cell within {goal_tolerance_m} m of it are unwalkable")
+            if goal_policy == "error":
+                return fail(PlanStatus.INVALID_GOAL, why)
+            new = nearest_reachable_cell(cm, search_start, goal, border_only=outside and goal_policy == "project")
+            if new is None:
+                return fail(PlanStatus.INVALID_GOAL, why + "; and no reachable free cell to use instead")
+            msg.append(why + f"; using the reachable free cell {new} ({goal_policy})")
+            g_cell = new
+            gmask = np.zeros(cm.shape, bool)
+            gmask[new] = True
+        h0 = float(np.hypot(g_cell[0] - search_start[0], g_cell[1] - search_start[1]) * cm.resolution)
+
+    budget = dict(max_expansions=int(max_expansions),
+                  time_limit_s=None if time_limit_s is None else max(time_limit_s - (time.perf_counter() - t0), 1e-9),
+                  record_expanded=record_expanded)
+    tol = 0.0 if explore or gmask.sum() == 1 else goal_tolerance_m
+    if mode == "paper_exact":
+        out = paper_exact_search(cm, search_start, gmask, goal_cell=g_cell, explore=explore, a=a, c=c, d=d,
+                                 goal_tolerance_m=tol, **budget)
+    else:
+        out = astar_search(cm, search_start, gmask, goal_cell=g_cell, explore=explore, mode=mode,
+                           heuristic=heuristic, minkowski_p=minkowski_p, a=a, b=b, c=c, d=d,
+                           goal_tolerance_m=tol, **budget)
+    expanded = out.expanded
+    if expanded is not None:
+        expanded = np.stack(np.divmod(expanded, ny), axis=1)
+    if out.status is not PlanStatus.SUCCESS:
+        return fail(out.status, "; ".join([*msg, out.message]), out.expansions, expanded)
+    cells = out.cells
+    terms = path_terms(cm, cells)
+    objective = objective_value(terms, mode, a=a, c=c, d=d)
+    if escape_m > 0:
+        cells = np.vstack([np.asarray(s_cell, np.int64)[None], cells])
+    goal_cell = cells[-1].copy()
+    msg.append(f"reached cell {tuple(goal_cell.tolist())}" + (" on the map border" if explore else ""))
+    cost_terms = {**terms, "h": h0, "objective": objective, "escape_m": escape_m,
+                  "paper_objective": objective_value(terms, "paper", a=a, c=c, d=d)}
+    return PlanResult(PlanStatus.SUCCESS, cells=cells, waypoints=cm.cell_to_xy(cells), length_m=terms["g"] + escape_m,
+                      min_clearance_m=terms["f"], terrain_cost_m=terms["k"], cost=objective, cost_terms=cost_terms,
+                      expansions=out.expansions, time_s=time.perf_counter() - t0, mode=mode,
+                      message="; ".join(msg), expanded=expanded, goal_cell=goal_cell)
+
+
+def plan_path(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = False,
+              rdp_epsilon_m: float = 0.05, footprint_check: bool = True, footprint: str = "circle",
+              robot_half_length_m: float = 0.2, max_refinements: int = 8, **kwargs) -> PathPlan:
+    """Plan, simplify (RDP), smooth (Bezier) and check the footprint: the whole planning stage.
+
+    Parameters
+    ----------
+    grid, start_xy, goal_xy, explore, **kwargs
+        As :func:`plan` (``robot_half_width_m`` etc. also set the footprint's half width).
+    rdp_epsilon_m : float
+        RDP tolerance [m].
+    footprint_check : bool
+        Check (and refine) the curve against the cost map; without it the plain RDP + Bezier
+        result is returned and ``check`` is None.
+    footprint : {"circle", "rectangle"}, robot_half_length_m : float
+        Body model of the check (see :mod:`quadnav.planning.footprint`).
+    max_refinements : int
+        Rounds of :func:`~quadnav.planning.footprint.refine_path`.
+
+    Returns
+    -------
+    PathPlan
+        ``(result, simplified (M, 2) [m], bezier or None, check or None)``; ``simplified`` is empty
+        and ``bezier`` None unless the search succeeded. A path of a single cell (the start is
+        already a goal cell) has no curve: ``bezier`` is None, ``simplified`` that one point.
+    """
+    half_width = kwargs.get("robot_half_width_m", 0.15)
+    if isinstance(grid, HeightMap):
+        grid = build_costmap(grid, robot_half_width_m=half_width,
+                             inflation_radius_m=kwargs.pop("inflation_radius_m", 0.55),
+                             cost_scaling_factor=kwargs.pop("cost_scaling_factor", 3.0),
+                             unknown_is_lethal=kwargs.pop("unknown_is_lethal", True))
+    else:
+        for k in ("inflation_radius_m", "cost_scaling_factor", "unknown_is_lethal"):
+            kwargs.pop(k, None)
+    kwargs.pop("robot_half_width_m", None)
+    t0 = time.perf_counter()
+    res = plan(grid, start_xy, goal_xy, explore=explore, **kwargs)
+    empty = np.zeros((0, 2))
+    if not res.ok:
+        return PathPlan(res, empty, None, None)
+    wp = res.waypoints
+    if len(wp) < 2:
+        return PathPlan(res, wp.copy(), None, None)
+    t1 = time.perf_counter()
+    if footprint_check:
+        ignore = res.cost_terms.get("escape_m", 0.0)
+        ignore = ignore + grid.resolution if ignore > 0 else 0.0
+        simplified, bz, chk = refine_path(wp, grid, epsilon_m=rdp_epsilon_m, footprint=footprint,
+                                          half_length_m=robot_half_length_m, max_refinements=max_refinements,
+                                          ignore_start_m=ignore)
+    else:
+        from quadnav.planning.bezier import bezier_from_polyline
+        from quadnav.planning.simplify import simplify_path
+
+        simplified = simplify_path(wp, epsilon_m=rdp_epsilon_m)
+        bz, chk = bezier_from_polyline(simplified, frame=grid.frame), None
+    t2 = time.perf_counter()
+    terms = {**res.cost_terms, "search_time_s": res.time_s, "smoothing_time_s": t2 - t1, "total_time_s": t2 - t0}
+    res = PlanResult(**{**res.__dict__, "cost_terms": terms})
+    return PathPlan(res, simplified, bz, chk)
+
+
+def plan_from_config(heightmap: HeightMap | CostMap, start_xy, goal_xy, cfg, *, record_expanded: bool = False
+                     ) -> PathPlan:
+    """:func:`plan_path` with every argument taken from a :class:`~quadnav.config.PlanningConfig`.
+
+    ``goal_xy=None`` means exploration.
+    """
+    return plan_path(heightmap, start_xy, goal_xy, explore=goal_xy is None, mode=cfg.mode, heuristic=cfg.heuristic,
+                     minkowski_p=cfg.minkowski_p, a=cfg.a, b=cfg.b, c=cfg.c, d=cfg.d,
+                     robot_half_width_m=cfg.robot_half_width_m, inflation_radius_m=cfg.inflation_radius_m,
+                     cost_scaling_factor=cfg.cost_scaling_factor, unknown_is_lethal=cfg.unknown_is_lethal,
+                     start_policy=cfg.start_policy, goal_policy=cfg.goal_policy,
+                     goal_tolerance_m=cfg.goal_tolerance_m, max_expansions=cfg.max_expansions,
+                     time_limit_s=cfg.time_limit_s, record_expanded=record_expanded,
+                     rdp_epsilon_m=cfg.rdp_epsilon_m, footprint_check=cfg.footprint_check,
+                     footprint=cfg.footprint, robot_half_length_m=cfg.robot_half_length_m,
+                     max_refinements=cfg.max_refinements)
