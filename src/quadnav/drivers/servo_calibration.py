@@ -1,0 +1,285 @@
+"""Per-servo calibration: joint angle <-> PWM pulse width, with joint limits.
+
+A hobby servo turns its horn to an angle proportional to the width of a 50 Hz pulse (about
+500-2500 us over 180 deg for MG90S/MG996R-class servos, 1500 us at the centre). Mounted on a
+leg, its horn angle differs from the kinematic joint angle by a sign (servos on the left and
+right legs are mirrored) and an offset (spline teeth are 10-15 deg apart, so the horn never sits
+exactly at the zero pose). :class:`ServoChannel` holds those numbers for one servo::
+
+    pulse_us = center_us + direction * us_per_rad * (angle_rad - offset_rad)
+
+``offset_rad`` is therefore the joint angle the servo reaches at ``center_us``. Calibrating a
+joint by hand means jogging it to its zero pose and reading off the pulse: then
+:meth:`ServoChannel.with_zero_at_us` gives the offset.
+
+Angles are clipped to ``[min_rad, max_rad]`` (the mechanical joint limits) and to the angles the
+servo can reach within ``[min_us, max_us]``.
+
+On disk (TOML, degrees at the user-facing edge), either at the top level or under
+``[servo_calibration]``::
+
+    us_per_deg = 11.111          # defaults applied to every servo below
+    center_us = 1500
+    [joints.FR]
+    abduction = { channel = 0, direction = 1, offset_deg = 0.0, min_deg = -40, max_deg = 40 }
+    hip       = { channel = 1, direction = -1, offset_deg = 3.5, min_deg = -90, max_deg = 90 }
+    knee      = { channel = 2, direction = -1, offset_deg = -2.0, min_deg = -150, max_deg = 0 }
+    # ... FL, RR, RL
+    [pan]
+    channel = 12
+    min_deg = -80
+    max_deg = 80
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadnav.conventions import JOINT_NAMES, LEG_NAMES
+from quadnav.errors import InvalidConfig, InvalidInput
+
+__all__ = ["ServoChannel", "ServoCalibration", "load_servo_calibration", "MG90S_US_PER_RAD"]
+
+#: 2000 us over 180 deg, the nominal MG90S / MG996R pulse range.
+MG90S_US_PER_RAD: float = 2000.0 / math.pi
+
+
+@dataclass(frozen=True)
+class ServoChannel:
+    """Calibration of one servo on one PWM channel.
+
+    Parameters
+    ----------
+    channel : int
+        PCA9685 output 0..15.
+    direction : int
+        +1 if the joint angle grows with the pulse width, -1 if the servo is mounted mirrored.
+    offset_rad : float
+        Joint angle [rad] at which the servo sits at ``center_us``.
+    center_us : float
+        Pulse width [us] of the servo's mid position.
+    us_per_rad : float
+        Pulse width change per radian of horn rotation [us/rad].
+    min_rad, max_rad : float
+        Joint limits [rad]; commands are clipped to them.
+    min_us, max_us : float
+        Pulse widths [us] the servo accepts; commands are clipped to them as well.
+    """
+
+    channel: int
+    direction: int = 1
+    offset_rad: float = 0.0
+    center_us: float = 1500.0
+    us_per_rad: float = MG90S_US_PER_RAD
+    min_rad: float = -math.pi / 2
+    max_rad: float = math.pi / 2
+    min_us: float = 500.0
+    max_us: float = 2500.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.channel, bool) or not isinstance(self.channel, (int, np.integer)) \
+                or not 0 <= self.channel <= 15:
+            raise InvalidInput(f"servo channel must be an integer 0..15, got {self.channel!r}")
+        object.__setattr__(self, "channel", int(self.channel))
+        if self.direction not in (1, -1):
+            raise InvalidInput(f"servo direction must be +1 or -1, got {self.direction!r}")
+        nums = (self.offset_rad, self.center_us, self.us_per_rad, self.min_rad, self.max_rad,
+                self.min_us, self.max_us)
+        if not all(math.isfinite(float(v)) for v in nums):
+            raise InvalidInput(f"servo calibration values must be finite: {self}")
+        if self.us_per_rad <= 0:
+            raise InvalidInput(f"us_per_rad must be positive, got {self.us_per_rad}")
+        if not self.min_rad < self.max_rad:
+            raise InvalidInput(f"channel {self.channel}: min_rad {self.min_rad} must be < max_rad {self.max_rad}")
+        if not 0 < self.min_us < self.max_us:
+            raise InvalidInput(f"channel {self.channel}: need 0 < min_us < max_us, got {self.min_us}, {self.max_us}")
+        if not self.min_us <= self.center_us <= self.max_us:
+            raise InvalidInput(f"channel {self.channel}: center_us {self.center_us} outside [min_us, max_us]")
+        lo, hi = self.limits()
+        if not lo < hi:
+            raise InvalidInput(f"channel {self.channel}: joint limits and pulse range do not overlap")
+
+    def limits(self) -> tuple[float, float]:
+        """The reachable joint range [rad]: joint limits intersected with the pulse range."""
+        a = self.us_to_angle(self.min_us)
+        b = self.us_to_angle(self.max_us)
+        return max(self.min_rad, min(a, b)), min(self.max_rad, max(a, b))
+
+    def clip(self, angle_rad: float | np.ndarray) -> float | np.ndarray:
+        """Clip joint angle(s) to :meth:`limits`."""
+        lo, hi = self.limits()
+        a = np.clip(np.asarray(angle_rad, dtype=np.float64), lo, hi)
+        return float(a) if np.ndim(a) == 0 else a
+
+    def angle_to_us(self, angle_rad: float | np.ndarray) -> float | np.ndarray:
+        """Pulse width [us] for joint angle(s) [rad], after clipping to the limits."""
+        a = self.clip(angle_rad)
+        return self.center_us + self.direction * self.us_per_rad * (a - self.offset_rad)
+
+    def us_to_angle(self, pulse_us: float | np.ndarray) -> float | np.ndarray:
+        """Joint angle [rad] that a pulse width [us] commands (no clipping)."""
+        du = np.asarray(pulse_us, dtype=np.float64) - self.center_us
+        a = self.offset_rad + self.direction * du / self.us_per_rad
+        return float(a) if np.ndim(a) == 0 else a
+
+    def with_zero_at_us(self, pulse_us: float) -> ServoChannel:
+        """Copy whose joint angle 0 is at ``pulse_us`` (the pulse found by jogging to the zero pose)."""
+        offset = -self.direction * (float(pulse_us) - self.center_us) / self.us_per_rad
+        return replace(self, offset_rad=offset)
+
+
+@dataclass(frozen=True)
+class ServoCalibration:
+    """Calibration of the 12 leg servos (and optionally the camera pan servo).
+
+    Parameters
+    ----------
+    joints : tuple of ServoChannel, length 12
+        In leg order FR, FL, RR, RL, joints (abduction, hip, knee): index ``3 * leg + joint``.
+    pan : ServoChannel, optional
+        The camera/ToF pan servo.
+    """
+
+    joints: tuple[ServoChannel, ...]
+    pan: ServoChannel | None = None
+    source: str = field(default="<code>", compare=False)
+
+    def __post_init__(self) -> None:
+        if len(self.joints) != 12 or not all(isinstance(j, ServoChannel) for j in self.joints):
+            raise InvalidInput(f"need 12 ServoChannel entries (4 legs x 3 joints), got {len(self.joints)}")
+        object.__setattr__(self, "joints", tuple(self.joints))
+        channels = [j.channel for j in self.joints] + ([self.pan.channel] if self.pan else [])
+        dup = sorted({c for c in channels if channels.count(c) > 1})
+        if dup:
+            raise InvalidInput(f"{self.source}: PWM channel(s) {dup} assigned to more than one servo")
+
+    def joint(self, leg: int, joint: int) -> ServoChannel:
+        """Calibration of ``joint`` (0 abduction, 1 hip, 2 knee) of ``leg`` (0..3, FR FL RR RL)."""
+        return self.joints[3 * leg + joint]
+
+    def limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper reachable joint angles, each shape (4, 3) [rad]."""
+        lims = np.array([j.limits() for j in self.joints])
+        return lims[:, 0].reshape(4, 3), lims[:, 1].reshape(4, 3)
+
+    @classmethod
+    def default(cls, *, pan_channel: int | None = 12) -> ServoCalibration:
+        """Channels 0..11 in leg/joint order, no offsets, +-90 deg, mirrored left/right hips and knees.
+
+        A starting point only: every real robot needs its offsets measured.
+        """
+        joints = []
+        for leg in range(4):
+            left = LEG_NAMES[leg].endswith("L")
+            for j in range(3):
+                direction = 1 if (j == 0 or left) else -1
+                joints.append(ServoChannel(channel=3 * leg + j, direction=direction))
+        pan = ServoChannel(channel=pan_channel, min_rad=-math.radians(80), max_rad=math.radians(80)) \
+            if pan_channel is not None else None
+        return cls(tuple(joints), pan)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str = "<dict>") -> ServoCalibration:
+        """Build from the TOML layout described in the module docstring (degrees)."""
+        if "servo_calibration" in data:
+            data = data["servo_calibration"]
+        if not isinstance(data, dict):
+            raise InvalidConfig(f"{source}: servo calibration must be a table")
+        allowed_top = {"joints", "pan", "center_us", "us_per_deg", "min_us", "max_us"}
+        unknown = sorted(set(data) - allowed_top)
+        if unknown:
+            raise InvalidConfig(f"{source}: {unknown[0]}: unknown key (known: {', '.join(sorted(allowed_top))})")
+        defaults = {k: data[k] for k in ("center_us", "us_per_deg", "min_us", "max_us") if k in data}
+        joints_tbl = data.get("joints")
+        if not isinstance(joints_tbl, dict):
+            raise InvalidConfig(f"{source}: missing [joints] table with legs {', '.join(LEG_NAMES)}")
+        bad = sorted(set(joints_tbl) - set(LEG_NAMES))
+        if bad:
+            raise InvalidConfig(f"{source}: joints.{bad[0]}: unknown leg (expected {', '.join(LEG_NAMES)})")
+        joints = []
+        for leg in LEG_NAMES:
+            leg_tbl = joints_tbl.get(leg)
+            if not isinstance(leg_tbl, dict):
+                raise InvalidConfig(f"{source}: joints.{leg}: missing")
+            bad = sorted(set(leg_tbl) - set(JOINT_NAMES))
+            if bad:
+                raise InvalidConfig(f"{source}: joints.{leg}.{bad[0]}: unknown joint (expected {JOINT_NAMES})")
+            for jn in JOINT_NAMES:
+                if jn not in leg_tbl:
+                    raise InvalidConfig(f"{source}: joints.{leg}.{jn}: missing")
+                joints.append(_channel_from_dict(leg_tbl[jn], defaults, f"{source}: joints.{leg}.{jn}"))
+        pan = _channel_from_dict(data["pan"], defaults, f"{source}: pan") if "pan" in data else None
+        try:
+            return cls(tuple(joints), pan, source=source)
+        except InvalidInput as exc:
+            raise InvalidConfig(str(exc)) from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The TOML layout (degrees), loadable by :meth:`from_dict`."""
+        out: dict[str, Any] = {"joints": {}}
+        for leg, name in enumerate(LEG_NAMES):
+            out["joints"][name] = {jn: _channel_to_dict(self.joint(leg, j)) for j, jn in enumerate(JOINT_NAMES)}
+        if self.pan is not None:
+            out["pan"] = _channel_to_dict(self.pan)
+        return out
+
+
+_CHANNEL_KEYS = {"channel", "direction", "offset_deg", "center_us", "us_per_deg", "min_deg", "max_deg",
+                 "min_us", "max_us"}
+
+
+def _channel_from_dict(d: Any, defaults: dict[str, Any], where: str) -> ServoChannel:
+    if not isinstance(d, dict):
+        raise InvalidConfig(f"{where}: expected a table, got {d!r}")
+    unknown = sorted(set(d) - _CHANNEL_KEYS)
+    if unknown:
+        raise InvalidConfig(f"{where}.{unknown[0]}: unknown key (known: {', '.join(sorted(_CHANNEL_KEYS))})")
+    if "channel" not in d:
+        raise InvalidConfig(f"{where}.channel: missing")
+    merged = {**defaults, **d}
+    for k, v in merged.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InvalidConfig(f"{where}.{k}: expected a number, got {v!r}")
+    kw: dict[str, Any] = {"channel": merged["channel"]}
+    if "direction" in merged:
+        kw["direction"] = merged["direction"]
+    if "offset_deg" in merged:
+        kw["offset_rad"] = math.radians(merged["offset_deg"])
+    if "us_per_deg" in merged:
+        kw["us_per_rad"] = float(merged["us_per_deg"]) * 180.0 / math.pi
+    for k in ("center_us", "min_us", "max_us"):
+        if k in merged:
+            kw[k] = float(merged[k])
+    if "min_deg" in merged:
+        kw["min_rad"] = math.radians(merged["min_deg"])
+    if "max_deg" in merged:
+        kw["max_rad"] = math.radians(merged["max_deg"])
+    try:
+        return ServoChannel(**kw)
+    except InvalidInput as exc:
+        raise InvalidConfig(f"{where}: {exc}") from None
+
+
+def _channel_to_dict(c: ServoChannel) -> dict[str, Any]:
+    return {"channel": c.channel, "direction": c.direction, "offset_deg": math.degrees(c.offset_rad),
+            "center_us": c.center_us, "us_per_deg": c.us_per_rad * math.pi / 180.0,
+            "min_deg": math.degrees(c.min_rad), "max_deg": math.degrees(c.max_rad),
+            "min_us": c.min_us, "max_us": c.max_us}
+
+
+def load_servo_calibration(path: str | Path) -> ServoCalibration:
+    """Read a servo calibration TOML file (see the module docstring for the layout)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidConfig(f"{path}: servo calibration file not found")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InvalidConfig(f"{path}: not valid TOML ({exc})") from None
+    return ServoCalibration.from_dict(data, source=str(path))
