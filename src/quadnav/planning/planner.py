@@ -156,7 +156,7 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
     s_cell = tuple(int(v) for v in cm.xy_to_cell(start))
     if not (0 <= s_cell[0] < nx and 0 <= s_cell[1] < ny):
         return fail(PlanStatus.INVALID_START,
-                    f"start {tuple(start)} is outside the map (cell {s_cell}, grid {nx}x{ny})")
+                    f"start ({start[0]:.3f}, {start[1]:.3f}) is outside the map (cell {s_cell}, grid {nx}x{ny})")
     search_start = s_cell
     escape_m = 0.0
     if cm.inflated[s_cell]:
@@ -183,7 +183,7 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
         outside = not (0 <= g_cell[0] < nx and 0 <= g_cell[1] < ny)
         gmask = None if outside else point_goal_mask(cm, g_cell, goal_tolerance_m=goal_tolerance_m)
         if outside or not gmask.any():
-            why = (f"goal {tuple(goal)} is outside the map (cell {g_cell}, grid {nx}x{ny})" if outside
+            why = (f"goal ({goal[0]:.3f}, {goal[1]:.3f}) is outside the map (cell {g_cell}, grid {nx}x{ny})" if outside
                    else f"goal cell {g_cell} and every cell within {goal_tolerance_m} m of it are unwalkable")
             if goal_policy == "error":
                 return fail(PlanStatus.INVALID_GOAL, why)

@@ -1,0 +1,1 @@
+"""Plots and animations (never imported by algorithm code)."""
