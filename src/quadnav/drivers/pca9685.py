@@ -16,7 +16,8 @@ PRE_SCALE      0xFE   ``round(f_osc / (4096 f)) - 1`` (121 for 50 Hz at 25 MHz)
 
 Pulses are quantised to the 12-bit counter: one count is ``1 / (4096 f)`` = 4.88 us at 50 Hz,
 about 0.44 deg of an MG90S (11.1 us/deg). The actual PWM frequency is the one the integer
-prescale gives (49.95 Hz at 25 MHz nominal) and it is used to convert microseconds to counts;
+prescale gives (50.03 Hz at the nominal 25 MHz, where one count is exactly 4.88 us) and it is
+used to convert microseconds to counts;
 the internal oscillator is within a few % of 25 MHz, so a robot whose servos drift can pass its
 measured ``oscillator_hz``.
 

@@ -1,0 +1,136 @@
+import math
+
+import numpy as np
+import pytest
+from fakes_hw import FakeBus
+
+from quadnav.drivers.base import LegServos, PanServo
+from quadnav.drivers.pca9685 import Pca9685, Pca9685PanServo, Pca9685Servos
+from quadnav.drivers.servo_calibration import ServoCalibration, ServoChannel
+from quadnav.errors import DeviceError, InvalidInput
+from quadnav.types import JointTargets
+
+
+def make_pwm(bus=None, **kw):
+    bus = bus or FakeBus()
+    sleeps = []
+    pwm = Pca9685(bus, 0x40, sleep=sleeps.append, **kw)
+    return pwm, bus, sleeps
+
+
+def test_init_sequence_sets_50hz_prescale():
+    pwm, bus, sleeps = make_pwm()
+    # all off, totem pole, sleep+AI+ALLCALL, prescale 121 (25 MHz / (4096 * 50 Hz) = 122.07 -> 122 - 1),
+    # wake, restart
+    assert bus.writes() == [(0xFD, 0x10), (0x01, 0x04), (0x00, 0x31), (0xFE, 121), (0x00, 0x21), (0x00, 0xA1)]
+    assert sleeps == [0.0005]
+    assert pwm.prescale == 121
+    assert pwm.frequency_hz == pytest.approx(25e6 / (4096 * 122))
+    assert pwm.count_us == pytest.approx(4.88)
+
+
+def test_known_angle_exact_register_write():
+    pwm, bus, _ = make_pwm()
+    bus.log.clear()
+    ch = ServoChannel(channel=1, direction=-1, offset_rad=0.1, center_us=1500.0, us_per_rad=2000 / math.pi)
+    # 0.4 rad -> 1500 - 636.62 * 0.3 = 1309.01 us -> 1309.01 / 4.88 = 268.2 -> 268 = 0x010C
+    counts = pwm.set_pulse_us(ch.channel, float(ch.angle_to_us(0.4)))
+    assert counts == 268
+    assert bus.writes() == [(0x06 + 4 * 1, [0x00, 0x00, 0x0C, 0x01])]
+
+
+def test_servos_write_two_blocks_and_report_quantised_positions():
+    pwm, bus, _ = make_pwm()
+    cal = ServoCalibration.default()
+    servos = Pca9685Servos(pwm, cal)
+    assert isinstance(servos, LegServos)
+    assert np.all(np.isnan(servos.positions()))
+    bus.log.clear()
+    rng = np.random.default_rng(0)
+    angles = rng.uniform(-1.0, 1.0, (4, 3))
+    servos.command(JointTargets(angles))
+    w = bus.writes()
+    assert [reg for reg, _ in w] == [0x06, 0x06 + 4 * 8]
+    assert len(w[0][1]) == 32 and len(w[1][1]) == 16
+    data = w[0][1] + w[1][1]
+    for k in range(12):
+        on = data[4 * k] | data[4 * k + 1] << 8
+        off = data[4 * k + 2] | data[4 * k + 3] << 8
+        j = cal.joints[k]
+        assert on == 0
+        assert off == round(float(j.angle_to_us(angles.flat[k])) / 4.88)
+    pos = servos.positions()
+    # quantisation error at most half a count (2.44 us) -> 2.44 / 636.6 rad
+    assert np.max(np.abs(pos - angles)) <= 2.44 / (2000 / math.pi) + 1e-9
+    assert not servos.last_clipped.any()
+
+
+def test_servos_clip_to_limits_and_reject_bad_targets():
+    pwm, bus, _ = make_pwm()
+    cal = ServoCalibration.default()
+    servos = Pca9685Servos(pwm, cal)
+    angles = np.zeros((4, 3))
+    angles[0, 2] = 3.0  # beyond +90 deg
+    servos.command(angles)
+    assert servos.last_clipped[0, 2] and servos.last_clipped.sum() == 1
+    assert servos.positions()[0, 2] == pytest.approx(math.pi / 2, abs=0.005)
+    with pytest.raises(InvalidInput):
+        servos.command(np.zeros((4, 2)))
+    with pytest.raises(InvalidInput):
+        servos.command(np.full((4, 3), np.nan))
+
+
+def test_noncontiguous_channels_are_separate_writes():
+    pwm, bus, _ = make_pwm()
+    joints = tuple(ServoChannel(channel=c) for c in (0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14))
+    servos = Pca9685Servos(pwm, ServoCalibration(joints))
+    bus.log.clear()
+    servos.command(np.zeros((4, 3)))
+    assert [reg for reg, _ in bus.writes()] == [0x06, 0x06 + 16, 0x06 + 32, 0x06 + 48]
+
+
+def test_channel_off_and_bad_channel():
+    pwm, bus, _ = make_pwm()
+    bus.log.clear()
+    pwm.channel_off(3)
+    assert bus.writes() == [(0x06 + 12, [0, 0, 0, 0x10])]
+    with pytest.raises(InvalidInput):
+        pwm.set_pulse_us(16, 1500)
+    with pytest.raises(InvalidInput):
+        pwm.set_pulse_us(0, float("nan"))
+
+
+def test_bus_error_becomes_device_error():
+    bus = FakeBus()
+    bus.fail = True
+    with pytest.raises(DeviceError, match="PCA9685 at I2C address 0x40"):
+        Pca9685(bus, sleep=lambda s: None)
+
+
+def test_pan_servo_motion_estimate(clock):
+    pwm, bus, _ = make_pwm()
+    cal = ServoChannel(channel=12, min_rad=-math.radians(80), max_rad=math.radians(80))
+    pan = Pca9685PanServo(pwm, cal, clock, speed_rad_s=2.0, settle_s=0.1)
+    assert isinstance(pan, PanServo)
+    assert math.isnan(pan.angle()) and not pan.settled()
+    pan.command(0.0)
+    # unknown start: assume the longest move, 2 * 80 deg at 2 rad/s
+    longest = 2 * math.radians(80) / 2.0
+    clock.t = longest - 0.01
+    assert math.isnan(pan.angle())
+    clock.t = longest + 0.05
+    assert pan.angle() == pytest.approx(0.0, abs=0.005) and not pan.settled()
+    clock.t = longest + 0.11
+    assert pan.settled()
+    t0 = clock.t
+    pan.command(1.0)
+    clock.t = t0 + 0.25  # halfway at 2 rad/s
+    assert pan.angle() == pytest.approx(0.5, abs=0.01)
+    assert pan.time_to_settle() == pytest.approx(0.25 + 0.1, abs=0.01)
+    clock.t = t0 + 0.62
+    assert pan.settled() and pan.angle() == pytest.approx(1.0, abs=0.005)
+    pan.command(5.0)  # clipped to the 80 deg limit
+    clock.t += 10
+    assert pan.angle() == pytest.approx(math.radians(80), abs=0.005)
+    with pytest.raises(InvalidInput):
+        pan.command(float("nan"))

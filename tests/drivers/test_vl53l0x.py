@@ -1,0 +1,142 @@
+import math
+import time
+
+import pytest
+from fakes_hw import FakeBus
+
+from quadnav.drivers.base import RangeSensor
+from quadnav.drivers.vl53l0x import Vl53l0x
+from quadnav.errors import DeviceError
+
+ADDR = 0x29
+
+
+class FakeVl53(FakeBus):
+    """Behavioural VL53L0X: register pages selected by 0xFF, SPAD handshake, single-shot ranging."""
+
+    def __init__(self, *, model=0xEE, range_mm=734, status=11, ready_after=2, never_ready=False):
+        super().__init__()
+        self.page = 0
+        self.model = model
+        self.range_mm = range_mm
+        self.status = status
+        self.ready_after = ready_after
+        self.never_ready = never_ready
+        self.polls = 0
+        self.busy = 0
+        self.spad_polls = 0
+        self.interrupt = 0
+        self.page_regs = {(0, 0xB0 + k): 0xFF for k in range(6)}
+        self.page_regs[(1, 0x91)] = 0x3C     # stop variable
+        self.page_regs[(7, 0x92)] = 0x80 | 5  # aperture SPADs, 5 of them
+
+    def on_write(self, addr, reg, value):
+        assert addr == ADDR
+        if reg == 0xFF:
+            self.page = value
+            return
+        self.page_regs[(self.page, reg)] = value
+        if self.page == 0 and reg == 0x00 and value & 0x01:
+            self.busy = 1
+            self.polls = 0
+            self.interrupt = 0
+        if self.page == 0 and reg == 0x0B:
+            self.interrupt = 0
+        if self.page == 7 and reg == 0x83 and value == 0:
+            self.spad_polls = 0
+
+    def on_read(self, addr, reg):
+        if self.page == 0 and reg == 0xC0:
+            return self.model
+        if self.page == 0 and reg == 0x00:
+            if self.busy:
+                self.busy = 0
+                return 0x01
+            return 0x00
+        if self.page == 0 and reg == 0x13:
+            self.polls += 1
+            if not self.never_ready and self.polls > self.ready_after:
+                self.interrupt = 0x04
+            return self.interrupt
+        if self.page == 0 and reg == 0x14:
+            return (self.status << 3) | 0x01
+        if self.page == 0 and reg == 0x1E:
+            return self.range_mm >> 8
+        if self.page == 0 and reg == 0x1F:
+            return self.range_mm & 0xFF
+        if self.page == 7 and reg == 0x83:
+            self.spad_polls += 1
+            return 0x00 if self.spad_polls < 3 else 0x10
+        return self.page_regs.get((self.page, reg), 0)
+
+
+def make(bus, **kw):
+    return Vl53l0x(bus, clock=None, poll_sleep=lambda s: None, **kw)
+
+
+def test_init_checks_model_and_sets_up_spads():
+    bus = FakeVl53()
+    tof = make(bus)
+    assert isinstance(tof, RangeSensor)
+    assert bus.log[0] == ("r", ADDR, 0xC0)
+    assert tof.stop_variable == 0x3C
+    assert (tof.spad_count, tof.spad_is_aperture) == (5, True)
+    # 5 aperture SPADs from index 12: bits 12..16 -> bytes [0x00, 0xF0, 0x01, 0, 0, 0]
+    assert bus.page_regs[(0, 0xB0)] == 0x00 and bus.page_regs[(0, 0xB1)] == 0xF0
+    assert bus.page_regs[(0, 0xB2)] == 0x01 and all(bus.page_regs[(0, 0xB0 + k)] == 0 for k in (3, 4, 5))
+    w = bus.writes()
+    assert (0x44, [0x00, 0x20]) in w          # 0.25 MCPS in Q9.7 = 32
+    assert (0x00, 0x41) in w and (0x00, 0x01) in w  # VHV then phase calibration
+    assert w[-1] == (0x01, 0xE8)
+    assert bus.page_regs[(0, 0x89)] & 0x01     # 2V8 mode
+
+
+def test_wrong_model_id():
+    with pytest.raises(DeviceError, match="expected 0xEE"):
+        make(FakeVl53(model=0xEA))
+
+
+def test_single_shot_sequence_and_reading():
+    bus = FakeVl53(range_mm=734)
+    tof = make(bus)
+    bus.log.clear()
+    r = tof.read()
+    assert r.status == "ok" and r.range_m == pytest.approx(0.734)
+    w = bus.writes()
+    assert w[:8] == [(0x80, 1), (0xFF, 1), (0x00, 0), (0x91, 0x3C), (0x00, 1), (0xFF, 0), (0x80, 0), (0x00, 1)]
+    assert w[-1] == (0x0B, 0x01)  # interrupt cleared
+    assert ("rb", ADDR, 0x1E, 2) in bus.log
+
+
+@pytest.mark.parametrize("mm,status,expect", [
+    (8190, 11, "out_of_range"), (8191, 4, "out_of_range"), (1500, 11, "out_of_range"),
+    (600, 4, "out_of_range"), (600, 6, "out_of_range"), (600, 1, "error"), (30, 8, "ok"), (1200, 11, "ok"),
+])
+def test_statuses(mm, status, expect):
+    tof = make(FakeVl53(range_mm=mm, status=status))
+    r = tof.read()
+    assert r.status == expect
+    assert math.isnan(r.range_m) == (expect != "ok")
+
+
+def test_timeout_is_bounded():
+    bus = FakeVl53()
+    tof = make(bus, timeout_s=0.05)
+    bus.never_ready = True
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError, match="timed out"):
+        tof.read()
+    assert time.monotonic() - t0 < 2.0
+
+
+def test_bus_error_names_device():
+    bus = FakeVl53()
+    bus.fail = True
+    with pytest.raises(DeviceError, match="VL53L0X at I2C address 0x29"):
+        make(bus)
+
+
+def test_stamp_from_clock(clock):
+    clock.t = 12.5
+    tof = Vl53l0x(FakeVl53(), clock=clock, poll_sleep=lambda s: None)
+    assert tof.read().stamp_s == 12.5
