@@ -1,0 +1,1 @@
+"""The runtime: the navigator that composes the stages, and its telemetry."""
