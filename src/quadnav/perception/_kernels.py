@@ -1,0 +1,278 @@
+"""Numba kernels of the perception stages (private).
+
+Every kernel here sits behind a public wrapper that validates its input and allocates its
+output, and has a plain numpy/Python reference implementation in ``tests/perception``.
+Kernels write into caller-allocated arrays and never allocate large buffers themselves.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadnav._jit import njit, register_warmup
+
+
+@njit
+def vdisparity_kernel(disp, step, n_bins, out):
+    """Per-row histogram of disparities (paper eq. 2.0) into ``out`` (H, n_bins) int32.
+
+    Bin ``k`` collects disparities that round to ``k * step``; NaN, non-positive and
+    out-of-range values are skipped.
+    """
+    H, W = disp.shape
+    inv = 1.0 / step
+    for v in range(H):
+        for u in range(W):
+            d = disp[v, u]
+            if not (d > 0.0):  # also rejects NaN
+                continue
+            k = int(math.floor(d * inv + 0.5))
+            if k < n_bins:
+                out[v, k] += 1
+
+
+@njit
+def depth_disparity_vdisp_kernel(depth, fb, min_z, max_z, step, n_bins, disp_out, hist_out):
+    """Fused depth -> disparity (NaN invalid) and v-disparity histogram, one pass."""
+    H, W = depth.shape
+    inv = 1.0 / step
+    nan = np.float32(np.nan)
+    for v in range(H):
+        for u in range(W):
+            z = depth[v, u]
+            if not (z >= min_z and z <= max_z):  # rejects NaN
+                disp_out[v, u] = nan
+                continue
+            d = fb / z
+            disp_out[v, u] = d
+            k = int(math.floor(d * inv + 0.5))
+            if k < n_bins:
+                hist_out[v, k] += 1
+
+
+@njit
+def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
+    """Accumulate (N, 3) points into density D, max-height G and floor-count Fc grids.
+
+    The paper's first loop: voxel index ``floor((p - origin) / w)``; points outside the grid
+    are dropped. ``floor`` (N,) uint8 flags floor points (``Fc`` counts them per voxel).
+    """
+    nx, ny, nz = D.shape
+    inv = 1.0 / w
+    for n in range(points.shape[0]):
+        px = points[n, 0]
+        py = points[n, 1]
+        pz = points[n, 2]
+        fi = (px - ox) * inv
+        fj = (py - oy) * inv
+        fk = (pz - oz) * inv
+        if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0):  # rejects NaN
+            continue
+        i = int(fi)
+        j = int(fj)
+        k = int(fk)
+        if i >= nx or j >= ny or k >= nz:
+            continue
+        D[i, j, k] += 1
+        if D[i, j, k] == 1 or pz > G[i, j, k]:
+            G[i, j, k] = pz
+        if floor[n]:
+            Fc[i, j, k] += 1
+
+
+@njit
+def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
+                            has_floor, f_slope, f_icpt, cy, fy, cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m,
+                            ox, oy, oz, w, D, G, Fc):
+    """Fused depth -> optical point -> body point -> voxel accumulation for one view.
+
+    Equivalent to ``floor_mask_from_depth`` + ``depth_to_points`` + :func:`accumulate_points_kernel`
+    without materialising the cloud. ``xn_cols[u] = (u - cx) / fx`` and
+    ``yn_rows[v] = (v - cy) / fy`` are the normalised pixel coordinates. The floor test uses
+    the ground line ``d_f(v') = f_slope * v' + f_icpt`` in the de-rolled row coordinate
+    ``v' = cy + fy * (sin_r * xn + cos_r * yn)`` and the height above the floor
+    ``h_cam - z * (d_f * h_over_fb)`` with ``h_over_fb = h_cam / (fx B)``.
+    """
+    H, W = depth.shape
+    nx, ny, nz = D.shape
+    inv = 1.0 / w
+    r00 = T[0, 0]
+    r01 = T[0, 1]
+    r02 = T[0, 2]
+    r10 = T[1, 0]
+    r11 = T[1, 1]
+    r12 = T[1, 2]
+    r20 = T[2, 0]
+    r21 = T[2, 1]
+    r22 = T[2, 2]
+    t0 = T[0, 3]
+    t1 = T[1, 3]
+    t2 = T[2, 3]
+    for v in range(0, H, stride):
+        yn = yn_rows[v]
+        for u in range(0, W, stride):
+            z = depth[v, u]
+            if not (z >= min_z and z <= max_z):
+                continue
+            xn = xn_cols[u]
+            # float64 arithmetic, float32 result: the same values as depth_to_points
+            x = xn * z
+            y = yn * z
+            bx = np.float32(r00 * x + r01 * y + r02 * z + t0)
+            by = np.float32(r10 * x + r11 * y + r12 * z + t1)
+            bz = np.float32(r20 * x + r21 * y + r22 * z + t2)
+            fi = (bx - ox) * inv
+            fj = (by - oy) * inv
+            fk = (bz - oz) * inv
+            if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0):
+                continue
+            i = int(fi)
+            j = int(fj)
+            k = int(fk)
+            if i >= nx or j >= ny or k >= nz:
+                continue
+            D[i, j, k] += 1
+            if D[i, j, k] == 1 or bz > G[i, j, k]:
+                G[i, j, k] = bz
+            if has_floor:
+                vr = cy + fy * (sin_r * xn + cos_r * yn)
+                df = f_slope * vr + f_icpt
+                if df > 0.0:
+                    hgt = h_cam - z * (df * h_over_fb)
+                    if abs(hgt) <= tol_m + tol_per_m * z:
+                        Fc[i, j, k] += 1
+
+
+@njit
+def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_min, t_max, paper_index,
+                               O, top, col_density):
+    """The paper's second and third loops, fused: occupancy by threshold, floor heights, column max.
+
+    A voxel is occupied when ``D > min(T_max, T_slope / r + T_min)``; ``r`` is the distance [m]
+    from the sensor to the voxel centre, or with ``paper_index`` the literal
+    ``sqrt(i^2 + j^2 + k^2)`` in voxel indices. ``top`` (nx, ny) receives the highest occupied
+    ``G`` per column (NaN where none) and ``col_density`` the column's point count. Returns
+    (sum of G over occupied floor voxels, number of them). A voxel is a floor voxel when most
+    of its points are floor points.
+    """
+    nx, ny, nz = D.shape
+    f_sum = 0.0
+    f_n = 0
+    nan = np.float32(np.nan)
+    for i in range(nx):
+        xc = ox + (i + 0.5) * w - sx
+        for j in range(ny):
+            yc = oy + (j + 0.5) * w - sy
+            best = nan
+            dens = 0
+            for k in range(nz):
+                d = D[i, j, k]
+                if d == 0:
+                    continue
+                dens += d
+                if paper_index:
+                    r = math.sqrt(i * i + j * j + k * k)
+                else:
+                    zc = oz + (k + 0.5) * w - sz
+                    r = math.sqrt(xc * xc + yc * yc + zc * zc)
+                thr = t_max
+                if r > 0.0:
+                    thr = min(t_max, t_slope / r + t_min)
+                if d > thr:
+                    O[i, j, k] = True
+                    g = G[i, j, k]
+                    if 2 * Fc[i, j, k] > d:
+                        f_sum += g
+                        f_n += 1
+                    if not (g <= best):  # first occupied voxel (best NaN) or higher
+                        best = g
+            top[i, j] = best
+            col_density[i, j] = dens
+    return f_sum, f_n
+
+
+@njit
+def shadow_sweep_kernel(order, ranges, leaf, occl, lo1, hi1, lo2, hi2, heights, slopes, size,
+                        shadow_h, shadow_s):
+    """Polar sweep of occlusion: cells by increasing range, a max segment tree over bearings.
+
+    ``order`` lists cell ids by increasing ``ranges``; ``leaf[c]`` is the rank of cell ``c``'s
+    centre bearing among all centre bearings. An occluder covers the bearing ranks
+    ``[lo1, hi1]`` (and ``[lo2, hi2]`` when its span wraps at +-pi). Cells of equal range are
+    all queried before any of them is inserted, so only strictly nearer occluders shadow.
+    For every cell, ``shadow_h`` gets the max height and ``shadow_s`` the max ray slope of the
+    nearer occluders whose angular span contains its bearing (-inf when none).
+    """
+    n = order.shape[0]
+    tag_h = np.full(2 * size, -np.inf)
+    tag_s = np.full(2 * size, -np.inf)
+    start = 0
+    while start < n:
+        stop = start + 1
+        while stop < n and ranges[order[stop]] == ranges[order[start]]:
+            stop += 1
+        for q in range(start, stop):
+            c = order[q]
+            p = leaf[c] + size
+            bh = -np.inf
+            bs = -np.inf
+            while p >= 1:
+                if tag_h[p] > bh:
+                    bh = tag_h[p]
+                if tag_s[p] > bs:
+                    bs = tag_s[p]
+                p >>= 1
+            shadow_h[c] = bh
+            shadow_s[c] = bs
+        for q in range(start, stop):
+            c = order[q]
+            if not occl[c]:
+                continue
+            hv = heights[c]
+            sv = slopes[c]
+            for seg in range(2):
+                lo = lo1[c] if seg == 0 else lo2[c]
+                hi = hi1[c] if seg == 0 else hi2[c]
+                if hi < lo:
+                    continue
+                lo += size
+                hi += size + 1
+                while lo < hi:
+                    if lo & 1:
+                        if hv > tag_h[lo]:
+                            tag_h[lo] = hv
+                        if sv > tag_s[lo]:
+                            tag_s[lo] = sv
+                        lo += 1
+                    if hi & 1:
+                        hi -= 1
+                        if hv > tag_h[hi]:
+                            tag_h[hi] = hv
+                        if sv > tag_s[hi]:
+                            tag_s[hi] = sv
+                    lo >>= 1
+                    hi >>= 1
+        start = stop
+
+
+@register_warmup
+def _warmup() -> None:
+    d = np.full((4, 4), 1.0, np.float32)
+    h = np.zeros((4, 8), np.int32)
+    vdisparity_kernel(d, 0.25, 8, h)
+    depth_disparity_vdisp_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.empty_like(d), h)
+    D = np.zeros((2, 2, 2), np.int32)
+    G = np.zeros((2, 2, 2), np.float32)
+    Fc = np.zeros((2, 2, 2), np.int32)
+    accumulate_points_kernel(np.zeros((1, 3), np.float32), np.zeros(1, np.uint8), 0.0, 0.0, 0.0, 1.0, D, G, Fc)
+    xn = np.zeros(4)
+    accumulate_depth_kernel(d, xn, xn, 1, 0.1, 10.0, np.eye(4), True, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0,
+                            1.0, 0.1, 0.01, 0.0, 0.0, 0.0, 1.0, D, G, Fc)
+    occupancy_heightmap_kernel(D, G, Fc, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, False,
+                               np.zeros((2, 2, 2), np.bool_), np.zeros((2, 2), np.float32),
+                               np.zeros((2, 2), np.int32))
+    z = np.zeros(1, np.int64)
+    shadow_sweep_kernel(z, np.zeros(1), z, np.zeros(1, np.bool_), z, z - 1, z, z - 1, np.zeros(1),
+                        np.zeros(1), 1, np.zeros(1), np.zeros(1))

@@ -1,0 +1,338 @@
+"""The whole perception chain for N views: depth frames -> 2.5D height map (paper 4.3-4.4).
+
+Per view: depth -> disparity + v-disparity (one numba pass) -> ground line (Hough + weighted
+least squares) -> [superpixel augmentation and ground detection again, by policy] -> floor
+test, back-projection, pan/body transform and voxel accumulation (one fused numba pass).
+Then once: occupancy threshold + floor height + column max (one numba pass) -> occlusion
+inference -> walls / walkable -> time-of-flight fusion.
+
+The fused kernels compute exactly what the public stage functions compute
+(:func:`~quadnav.perception.ground.floor_mask_from_depth`,
+:func:`~quadnav.perception.cloud.depth_to_points`, :func:`~quadnav.perception.voxels.voxel_grid`,
+:func:`~quadnav.perception.heightmap.height_map_from_voxels`); the tests check that.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from quadnav.drivers.base import RangeReading
+from quadnav.errors import InvalidInput
+from quadnav.geometry.transforms import make_transform, rpy_to_matrix
+from quadnav.perception import _kernels
+from quadnav.perception.cloud import MAX_PAN_RAD, check_frames
+from quadnav.perception.disparity import n_disparity_bins, v_disparity
+from quadnav.perception.ground import (
+    camera_roll_from_attitude,
+    derotate_disparity,
+    floor_mask_from_depth,
+    floorless_depth,
+    ground_from_vdisparity,
+    normalized_coords,
+)
+from quadnav.perception.heightmap import floor_height, height_map_from_columns
+from quadnav.perception.occlusion import infer_occlusion
+from quadnav.perception.superpixels import superpixel_fill
+from quadnav.perception.tof import fuse_tof
+from quadnav.perception.voxels import grid_spec, occupancy
+from quadnav.perception.walls import walls_map
+from quadnav.types import DepthFrame, GroundPlane, HeightMap, VoxelGrid
+
+__all__ = ["PerceptionResult", "perceive", "Perception", "perceive_from_config", "PERCEIVE_DEFAULTS"]
+
+#: The tunable keyword arguments of :func:`perceive` and their defaults; the names match
+#: :class:`quadnav.config.PerceptionConfig`.
+PERCEIVE_DEFAULTS: dict[str, Any] = {
+    "min_depth_m": 0.35,
+    "max_depth_m": 10.0,
+    "disparity_step_px": 0.25,
+    "superpixels": "auto",
+    "superpixel_quality_threshold": 0.5,
+    "slic_n_segments": 400,
+    "slic_compactness": 10.0,
+    "slic_downscale": 2,
+    "floor_tolerance_m": 0.03,
+    "floor_tolerance_per_m": 0.01,
+    "voxel_size_m": 0.05,
+    "grid_size_m": 6.0,
+    "height_range_m": (-0.5, 1.0),
+    "t_slope": 6.0,
+    "t_min": 1.5,
+    "t_max": 10.0,
+    "threshold_mode": "sensor_distance",
+    "occlusion": "polar",
+    "occluder_height_m": 0.03,
+    "max_step_m": 0.06,
+    "tof_fov_deg": 25.0,
+    "stride": 1,
+}
+
+
+@dataclass(frozen=True)
+class PerceptionResult:
+    """What :func:`perceive` returns.
+
+    Attributes
+    ----------
+    heightmap : HeightMap
+        Layers ``elevation`` (m above floor, NaN unknown), ``observed``, ``shadowed``,
+        ``unknown``, ``walls``, ``walkable``, ``tof_obstacle`` (bool) and ``density`` (int32);
+        ``meta`` holds the floor height, ground fits, timings and settings.
+    grounds : tuple of GroundPlane
+        The ground fit of each view (``found=False`` where none).
+    timings : dict of str to float
+        Seconds spent per stage (summed over views) and ``total``.
+    voxels : VoxelGrid
+        The density / max-height / occupancy grids.
+    used_superpixels : tuple of bool
+        Whether each view's depth was augmented by superpixels.
+    floorless : tuple of ndarray or None
+        Per view, the depth with floor pixels NaN (only with ``return_floorless=True``).
+    """
+
+    heightmap: HeightMap
+    grounds: tuple[GroundPlane, ...]
+    timings: dict[str, float]
+    voxels: VoxelGrid
+    used_superpixels: tuple[bool, ...] = ()
+    floorless: tuple[np.ndarray, ...] | None = None
+    floor_z_m: float = float("nan")
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _tof_list(tof: Any) -> list[tuple[RangeReading, np.ndarray]]:
+    if tof is None:
+        return []
+    if isinstance(tof, tuple) and len(tof) == 2 and isinstance(tof[0], RangeReading):
+        tof = [tof]
+    out = []
+    for n, item in enumerate(tof):
+        if not (isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], RangeReading)):
+            raise InvalidInput(f"tof[{n}] must be a (RangeReading, T_body_tof) pair")
+        out.append(item)
+    return out
+
+
+def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, max_depth_m: float, step: float,
+                 method: str, gk: dict[str, Any], timings: dict[str, float]) -> GroundPlane:
+    """Disparity + v-disparity (one numba pass; de-rolled when needed), then the ground fit."""
+    t0 = time.perf_counter()
+    fb = k.fx * k.baseline_m
+    max_disp = fb / min_depth_m
+    n_bins = n_disparity_bins(max_disp, step)
+    disp = np.empty(depth.shape, np.float32)
+    hist = np.zeros((depth.shape[0], n_bins), np.int32)
+    _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins, disp, hist)
+    if abs(roll_c) > 1e-9:
+        disp = derotate_disparity(disp, k, roll_c)
+        hist = v_disparity(disp, step_px=step, max_disparity_px=max_disp)
+    t1 = time.perf_counter()
+    g = ground_from_vdisparity(hist, k, step_px=step, method=method, **gk)
+    timings["disparity"] += t1 - t0
+    timings["ground"] += time.perf_counter() - t1
+    return g
+
+
+def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 0.35, max_depth_m: float = 10.0,
+             disparity_step_px: float = 0.25,
+             superpixels: Literal["auto", "always", "never"] = "auto", superpixel_quality_threshold: float = 0.5,
+             slic_n_segments: int = 400, slic_compactness: float = 10.0, slic_downscale: int = 2,
+             floor_tolerance_m: float = 0.03, floor_tolerance_per_m: float = 0.01,
+             voxel_size_m: float = 0.05, grid_size_m: float = 6.0,
+             height_range_m: tuple[float, float] = (-0.5, 1.0),
+             t_slope: float = 6.0, t_min: float = 1.5, t_max: float = 10.0,
+             threshold_mode: Literal["sensor_distance", "paper_index"] = "sensor_distance",
+             occlusion: Literal["polar", "ray", "none"] = "polar", occluder_height_m: float = 0.03,
+             max_step_m: float = 0.06, tof_fov_deg: float = 25.0, stride: int = 1,
+             tof: Any = None, roll_rad: float | None = None, pitch_rad: float | None = None,
+             center_xy: tuple[float, float] = (0.0, 0.0), max_pan_rad: float = MAX_PAN_RAD,
+             return_floorless: bool = False, ground_kwargs: dict[str, Any] | None = None) -> PerceptionResult:
+    """Depth frames of any number of pan angles -> a 2.5D height map (paper 4.3-4.4).
+
+    Parameters
+    ----------
+    frames : sequence of DepthFrame
+        The views; each carries its ``T_body_camera`` (pan included) and optionally colour.
+    min_depth_m, max_depth_m : float
+        Valid depth range [m].
+    disparity_step_px : float
+        V-disparity quantisation [px].
+    superpixels : {"auto", "always", "never"}
+        Superpixel augmentation policy (paper 4.3.1): ``auto`` re-runs ground detection on the
+        SLIC-augmented depth when the fit's quality is below ``superpixel_quality_threshold``
+        (or no floor was found) and the view has colour; the augmented result replaces the
+        original only if its fit is better. ``always`` always uses it (when colour exists).
+    slic_n_segments, slic_compactness, slic_downscale :
+        SLIC parameters (see :func:`~quadnav.perception.superpixels.superpixel_fill`).
+    floor_tolerance_m, floor_tolerance_per_m : float
+        Floor-mask tolerance ``tol_m + tol_per_m * Z`` [m].
+    voxel_size_m, grid_size_m, height_range_m, t_slope, t_min, t_max, threshold_mode :
+        Voxel grid (see :func:`~quadnav.perception.voxels.voxel_grid`).
+    occlusion : {"polar", "ray", "none"}
+        Occlusion inference mode (see :func:`~quadnav.perception.occlusion.infer_occlusion`).
+    occluder_height_m : float
+        Cells higher than this cast shadows [m].
+    max_step_m : float
+        Robot's maximum step; larger neighbour differences are walls [m].
+    tof_fov_deg : float
+        ToF cone [deg].
+    stride : int
+        Pixel stride of the back-projection.
+    tof : (RangeReading, T_body_tof) or a list of them, optional
+        Time-of-flight readings with the sensor's pose.
+    roll_rad, pitch_rad : float, optional
+        Body attitude from the IMU. When given, every view's camera roll is removed before
+        v-disparity and the cloud is levelled (``Rz(0) Ry(pitch) Rx(roll)``) so the map's z is
+        vertical; the map stays body-centred and body-yawed.
+    center_xy : (float, float)
+        Body-frame centre of the map [m].
+    return_floorless : bool
+        Also return each view's floorless depth.
+    ground_kwargs : dict, optional
+        Extra keyword arguments for :func:`~quadnav.perception.ground.ground_from_vdisparity`.
+
+    Returns
+    -------
+    PerceptionResult
+    """
+    t_start = time.perf_counter()
+    timings = {k: 0.0 for k in ("disparity", "ground", "superpixels", "voxels", "heightmap", "occlusion",
+                                "walls", "tof")}
+    frames = check_frames(frames, max_pan_rad=max_pan_rad)
+    tofs = _tof_list(tof)
+    if superpixels not in ("auto", "always", "never"):
+        raise InvalidInput(f"superpixels must be 'auto', 'always' or 'never', got {superpixels!r}")
+    if not (min_depth_m > 0 and max_depth_m > min_depth_m):
+        raise InvalidInput(f"need 0 < min_depth_m < max_depth_m, got {min_depth_m}, {max_depth_m}")
+    if int(stride) != stride or stride < 1:
+        raise InvalidInput(f"stride must be a positive integer, got {stride}")
+    if not (disparity_step_px > 0):
+        raise InvalidInput(f"disparity_step_px must be positive, got {disparity_step_px}")
+    level = roll_rad is not None or pitch_rad is not None
+    r_att, p_att = float(roll_rad or 0.0), float(pitch_rad or 0.0)
+    if not (math.isfinite(r_att) and math.isfinite(p_att)):
+        raise InvalidInput(f"roll_rad and pitch_rad must be finite, got {roll_rad}, {pitch_rad}")
+    T_level_body = make_transform(rpy_to_matrix(r_att, p_att, 0.0)) if level else np.eye(4)
+    spec = grid_spec(voxel_size_m=voxel_size_m, grid_size_m=grid_size_m, height_range_m=height_range_m,
+                     center_xy=center_xy)
+    D, G, Fc = spec.empty()
+    o = spec.origin
+    gk = dict(ground_kwargs or {})
+    grounds: list[GroundPlane] = []
+    used_sp: list[bool] = []
+    floorless: list[np.ndarray] = []
+    cam_xyz = []
+    for frame in frames:
+        k = frame.intrinsics
+        fb = k.fx * k.baseline_m
+        T = T_level_body @ frame.T_body_camera
+        cam_xyz.append(T[:3, 3])
+        roll_c = camera_roll_from_attitude(frame.T_body_camera, r_att, p_att) if level else 0.0
+
+        def ground_of(z: np.ndarray, method: str, k=k, roll_c=roll_c) -> GroundPlane:
+            return _view_ground(z, k, roll_c, min_depth_m, max_depth_m, disparity_step_px, method, gk, timings)
+
+        depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
+        ground = ground_of(depth, "hough")
+        sp = False
+        if frame.color is not None and (superpixels == "always" or (
+                superpixels == "auto" and (not ground.found or ground.quality < superpixel_quality_threshold))):
+            t0 = time.perf_counter()
+            filled = superpixel_fill(depth, frame.color, n_segments=slic_n_segments, compactness=slic_compactness,
+                                     downscale=slic_downscale)
+            timings["superpixels"] += time.perf_counter() - t0
+            g2 = ground_of(filled, "hough+slic")
+            if superpixels == "always" or (g2.found and (not ground.found or g2.quality > ground.quality)):
+                depth, ground, sp = filled, g2, True
+        grounds.append(ground)
+        used_sp.append(sp)
+        t0 = time.perf_counter()
+        if ground.found:
+            f_s, f_i, h_c = ground.slope, ground.intercept, ground.camera_height_m
+        else:
+            f_s, f_i, h_c = 0.0, 0.0, 1.0
+        xn, yn = normalized_coords(k)
+        _kernels.accumulate_depth_kernel(depth, xn, yn, int(stride), min_depth_m, max_depth_m,
+                                         np.ascontiguousarray(T), bool(ground.found), f_s, f_i, k.cy, k.fy,
+                                         math.cos(roll_c), math.sin(roll_c), h_c, h_c / fb, floor_tolerance_m,
+                                         floor_tolerance_per_m, o[0], o[1], o[2], spec.voxel_size, D, G, Fc)
+        timings["voxels"] += time.perf_counter() - t0
+        if return_floorless:
+            m = floor_mask_from_depth(depth, ground, k, tolerance_m=floor_tolerance_m,
+                                      tolerance_per_m=floor_tolerance_per_m, roll_rad=roll_c)
+            floorless.append(floorless_depth(depth, m))
+    sensor = np.mean(np.asarray(cam_xyz), axis=0)
+    t0 = time.perf_counter()
+    O, top, dens, f_sum, f_n = occupancy(D, G, Fc, spec, sensor_xyz=sensor, t_slope=t_slope, t_min=t_min,
+                                         t_max=t_max, threshold_mode=threshold_mode)
+    fz, src = floor_height(f_sum, f_n, top)
+    meta = {"floor_z_m": fz, "floor_source": src, "floor_voxels": f_n, "views": len(frames),
+            "pan_deg": [float(np.rad2deg(f.pan_rad)) for f in frames],
+            "grounds": [{"found": g.found, "camera_height_m": g.camera_height_m,
+                         "pitch_deg": float(np.rad2deg(g.pitch_rad)), "quality": g.quality, "method": g.method}
+                        for g in grounds],
+            "levelled": level, "occlusion": occlusion, "threshold_mode": threshold_mode}
+    hm = height_map_from_columns(top, dens, fz, resolution=spec.voxel_size, origin_xy=(o[0], o[1]),
+                                 sensor_xy=(float(sensor[0]), float(sensor[1])), meta=meta)
+    timings["heightmap"] += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cam_h = float(sensor[2] - fz) if math.isfinite(fz) else None
+    if occlusion == "ray" and not (cam_h and cam_h > 0):
+        hm_occ = infer_occlusion(hm, mode="polar", occluder_height_m=occluder_height_m)
+        hm_occ.meta["occlusion"] = "polar (ray needs a floor below the camera)"
+    else:
+        hm_occ = infer_occlusion(hm, mode=occlusion, occluder_height_m=occluder_height_m, camera_height_m=cam_h)
+    timings["occlusion"] += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    layers = walls_map(hm_occ["elevation"], max_step_m=max_step_m, unknown=hm_occ["unknown"])
+    hm_w = hm_occ.with_layers(tof_obstacle=np.zeros(hm.shape, bool), **layers)
+    timings["walls"] += time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for reading, T_body_tof in tofs:
+        hm_w = fuse_tof(hm_w, reading, T_body_tof=T_level_body @ np.asarray(T_body_tof, float), fov_deg=tof_fov_deg,
+                        min_camera_range_m=min_depth_m, max_step_m=max_step_m)
+    timings["tof"] += time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    hm_w.meta["timings_s"] = dict(timings)
+    vox = VoxelGrid(D, G, O, spec.voxel_size, spec.origin, floor_count=Fc)
+    return PerceptionResult(hm_w, tuple(grounds), timings, vox, tuple(used_sp),
+                            tuple(floorless) if return_floorless else None, fz)
+
+
+class Perception:
+    """Perception with fixed settings (the factory-friendly wrapper the Navigator holds).
+
+    ``Perception(**kwargs)`` takes the keyword arguments of :func:`perceive` (see
+    :data:`PERCEIVE_DEFAULTS`); ``Perception.from_config(cfg.perception)`` builds it from a
+    :class:`quadnav.config.PerceptionConfig`. Calling it runs :func:`perceive`.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        unknown = set(kwargs) - set(PERCEIVE_DEFAULTS) - {"center_xy", "max_pan_rad", "ground_kwargs"}
+        if unknown:
+            raise InvalidInput(f"unknown perception setting {sorted(unknown)[0]!r}")
+        self.settings = {**PERCEIVE_DEFAULTS, **kwargs}
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> Perception:
+        """From a ``PerceptionConfig`` (fields that :func:`perceive` does not take are ignored)."""
+        import dataclasses
+
+        values = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}
+        return cls(**{k: v for k, v in values.items() if k in PERCEIVE_DEFAULTS})
+
+    def __call__(self, frames: Sequence[DepthFrame] | DepthFrame, *, tof: Any = None, roll_rad: float | None = None,
+                 pitch_rad: float | None = None, return_floorless: bool = False) -> PerceptionResult:
+        return perceive(frames, tof=tof, roll_rad=roll_rad, pitch_rad=pitch_rad, return_floorless=return_floorless,
+                        **self.settings)
+
+
+def perceive_from_config(frames: Sequence[DepthFrame] | DepthFrame, cfg: Any, **runtime: Any) -> PerceptionResult:
+    """:func:`perceive` with the settings of a ``PerceptionConfig``; ``runtime`` = tof, roll_rad, ..."""
+    return Perception.from_config(cfg)(frames, **runtime)
