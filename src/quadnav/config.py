@@ -67,23 +67,30 @@ class PerceptionConfig:
     """Depth to height map (paper 4.3-4.4)."""
 
     pan_angles_deg: tuple[float, ...] = (-45.0, 0.0, 45.0)
+    min_depth_m: float = 0.35
+    max_depth_m: float = 10.0
     disparity_step_px: float = 0.25
     superpixels: Literal["auto", "always", "never"] = "auto"
     superpixel_quality_threshold: float = 0.5
     slic_n_segments: int = 400
     slic_compactness: float = 10.0
+    slic_downscale: int = 2
     floor_tolerance_m: float = 0.03
     floor_tolerance_per_m: float = 0.01
     voxel_size_m: float = 0.05
     grid_size_m: float = 6.0
     height_range_m: tuple[float, float] = (-0.5, 1.0)
-    t_slope: float = 40.0
-    t_min: float = 2.0
-    t_max: float = 20.0
+    # density threshold min(t_max, t_slope / r + t_min) [points], r [m] from the sensor; low
+    # enough that 5 cm floor voxels still pass at 2.5 m (their density falls like 1/r^3)
+    t_slope: float = 6.0
+    t_min: float = 1.5
+    t_max: float = 10.0
     threshold_mode: Literal["sensor_distance", "paper_index"] = "sensor_distance"
     occlusion: Literal["polar", "ray", "none"] = "polar"
+    occluder_height_m: float = 0.03
     max_step_m: float = 0.06
     tof_fov_deg: float = 25.0
+    stride: int = 1
 
 
 @dataclass(frozen=True)
