@@ -58,6 +58,7 @@ class CameraConfig:
     dropout_rate: float = 0.01
     max_disparity_px: float = 95.0
     edge_invalid: bool = True
+    edge_jump_px: float = 1.5
     left_band: bool = True
     noise: bool = True
 
