@@ -14,7 +14,9 @@ sampled densely and checked:
     edge of the map at an exploration goal).
 
 :func:`refine_path` repeats RDP + Bezier, re-inserting the raw path points RDP dropped around
-each failing segment (with a halved tolerance each round, finally all of them). With every raw
+each failing segment (with a halved tolerance each round); where RDP has nothing left to add
+(collinear runs) it shortens the Bezier handles by inserting the raw points half-way to the
+neighbouring vertices; the last round inserts every raw point of the failing segments. With every raw
 point kept the curve lies in the union of the path's free cells (the planner never cuts a
 corner), so the circle check always passes in the end.
 """
@@ -186,7 +188,8 @@ def refine_path(raw_points, costmap: CostMap, *, epsilon_m: float = 0.05, half_w
         RDP tolerance of the first attempt [m].
     max_refinements : int
         Rounds of re-insertion; round ``r`` re-runs RDP with ``epsilon_m / 2**r`` on the raw points
-        spanned by each failing segment, and the last round inserts all of them.
+        spanned by each failing segment (or halves its handles), and the last round inserts all
+        of them.
     Other parameters as in :func:`check_path`.
 
     Returns
@@ -215,16 +218,32 @@ def refine_path(raw_points, costmap: CostMap, *, epsilon_m: float = 0.05, half_w
         last = it == max_refinements
         eps = 0.0 if last else epsilon_m / 2.0**it
         new = set(keep.tolist())
+        n_rdp = n_handle = 0
         for s in chk.violating_segments:
             lo, hi = _segment_vertex_range(s, len(keep))
             a, b = int(keep[lo]), int(keep[hi])
-            sub = simplify_indices(raw[a:b + 1], epsilon_m=eps) + a
-            if last or (len(sub) <= 2 and b - a >= 2):
-                sub = np.arange(a, b + 1)  # RDP found nothing to add at this tolerance: insert all
-            new.update(sub.tolist())
+            if last:
+                sub = set(range(a, b + 1))
+            else:
+                sub = set((simplify_indices(raw[a:b + 1], epsilon_m=eps) + a).tolist())
+            if sub - new:
+                n_rdp += len(sub - new)
+                new |= sub
+                continue
+            # RDP has nothing left to add (the dropped points are collinear): shorten the Bezier
+            # handles instead by inserting the raw points half-way to the neighbouring vertices.
+            for v in range(lo, hi + 1):
+                k = int(keep[v])
+                for nb in (v - 1, v + 1):
+                    if 0 <= nb < len(keep):
+                        m = (k + int(keep[nb])) // 2
+                        if m not in new:
+                            new.add(m)
+                            n_handle += 1
         added = len(new) - len(keep)
         log.append(f"round {it}: {chk.n_violations} violating samples in segments {list(chk.violating_segments)}; "
-                   f"re-inserted {added} RDP-dropped points (epsilon {eps:.4g} m)")
+                   f"re-inserted {n_rdp} RDP-dropped points (epsilon {eps:.4g} m), "
+                   f"{n_handle} handle-shortening points")
         if added == 0:
             log.append("no dropped points left to re-insert; the raw path itself violates the footprint")
             break
