@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from planning_refs import (dijkstra_cost, paper_bruteforce, paper_levels_optimum, random_heightmap, ref_astar)
+from planning_refs import dijkstra_cost, paper_bruteforce, paper_levels_optimum, random_heightmap, ref_astar
 
 from quadnav.planning import build_costmap, objective_value, path_terms, plan
 from quadnav.planning.astar import astar_search, paper_exact_search
