@@ -1,0 +1,91 @@
+"""``quadnav map``: depth images -> 2.5D height map (.npz + JSON header, optional PNG)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "build a 2.5D height map from depth images (16-bit mm PNG or .npy m) and a camera.toml"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("depth", nargs="+", metavar="DEPTH", help="depth images, one per view")
+    p.add_argument("--camera", required=True, metavar="CAMERA.toml", help="intrinsics, mount and views")
+    p.add_argument("--pan", metavar="DEG,...",
+                   help="pan angle of each view [deg], comma-separated (default: the camera file's views)")
+    p.add_argument("--color", nargs="+", metavar="COLOR", help="colour images, one per view (for superpixels)")
+    p.add_argument("--config", metavar="C.toml", help="partial TOML config; its [perception] section is used")
+    p.add_argument("--tof", type=float, metavar="M",
+                   help="a VL53L0X range reading [m] taken along the 0-deg view's axis")
+    p.add_argument("--out", required=True, metavar="MAP.npz", help="output height map")
+    p.add_argument("--png", metavar="MAP.png", help="also draw the map")
+
+
+def _pans(args: argparse.Namespace, cam, n: int) -> list[float]:
+    from quadnav.errors import InvalidInput
+
+    if args.pan:
+        try:
+            pans = [float(v) for v in args.pan.split(",") if v.strip()]
+        except ValueError:
+            raise InvalidInput(f"--pan must be comma-separated degrees, got {args.pan!r}") from None
+    elif cam.views:
+        pans = [float(v["pan_deg"]) for v in cam.views]
+    else:
+        pans = [0.0] if n == 1 else []
+    if len(pans) != n:
+        raise InvalidInput(f"{n} depth image(s) but {len(pans)} pan angle(s); give --pan with one angle per image")
+    return pans
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from quadnav.config import load_config
+    from quadnav.drivers.base import RangeReading
+    from quadnav.errors import InvalidInput
+    from quadnav.geometry.transforms import make_transform, rot_z
+    from quadnav.io import read_camera_file, read_color, read_depth
+    from quadnav.perception.pipeline import Perception
+    from quadnav.types import DepthFrame
+
+    cfg = load_config(args.config)
+    cam = read_camera_file(args.camera)
+    pans = _pans(args, cam, len(args.depth))
+    if args.color and len(args.color) != len(args.depth):
+        raise InvalidInput(f"{len(args.depth)} depth image(s) but {len(args.color)} colour image(s)")
+    frames = []
+    for n, (path, pan) in enumerate(zip(args.depth, pans)):
+        depth = read_depth(path)
+        if depth.shape != cam.intrinsics.shape:
+            raise InvalidInput(f"{path}: depth is {depth.shape}, the camera file says {cam.intrinsics.shape}")
+        color = read_color(args.color[n]) if args.color else None
+        frames.append(DepthFrame(depth, cam.intrinsics, cam.mount.T_body_camera(np.deg2rad(pan)),
+                                 pan_rad=float(np.deg2rad(pan)), color=color))
+    tof = None
+    if args.tof is not None:
+        # the ToF sits beside the camera on the pan servo, looking along the pan frame's x axis
+        T_tof = cam.mount.T_body_pan(0.0) @ make_transform(rot_z(0.0), cam.mount.camera_offset_xyz)
+        tof = (RangeReading(float(args.tof), "ok"), T_tof)
+    from quadnav._jit import warmup
+
+    warmup()  # compile / load the numba kernels first, so the stage times below are the real ones
+    result = Perception.from_config(cfg.perception)(frames, tof=tof)
+    for name, t in result.timings.items():
+        print(f"  {name:12s} {t * 1e3:8.2f} ms")
+    for n, g in enumerate(result.grounds):
+        if g.found:
+            print(f"  view {n} ({pans[n]:+.0f} deg): floor found ({g.method}), camera {g.camera_height_m:.3f} m "
+                  f"above it, pitch {np.rad2deg(g.pitch_rad):.2f} deg, quality {g.quality:.2f}")
+        else:
+            print(f"  view {n} ({pans[n]:+.0f} deg): no floor found")
+    hm = result.heightmap
+    out = hm.save(args.out)
+    known = int(np.count_nonzero(~hm["unknown"]))
+    print(f"wrote {out} ({hm.shape[0]}x{hm.shape[1]} cells of {hm.resolution:.3f} m, {known} known, "
+          f"{int(hm['walls'].sum())} walls)")
+    if args.png:
+        from quadnav.viz.heightmap_plot import save_heightmap_png
+
+        print(f"wrote {save_heightmap_png(hm, Path(args.png), title=Path(args.out).stem)}")
+    return 0
