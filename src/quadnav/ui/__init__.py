@@ -1,0 +1,8 @@
+"""The live web UI (``quadnav ui``): a stdlib HTTP server that streams a run's telemetry.
+
+It reads telemetry files only and never imports algorithm code.
+"""
+
+from quadnav.ui.server import UiServer, resolve_source
+
+__all__ = ["UiServer", "resolve_source"]
