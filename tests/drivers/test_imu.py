@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from fakes_hw import FakeBus, ManualClock
+from fakes_hw import FakeMpu, ManualClock
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -10,35 +10,6 @@ from quadnav.drivers.base import Imu
 from quadnav.drivers.imu import GRAVITY, Mpu6050Imu, attitude_from_accel, complementary_update
 from quadnav.errors import DeviceError, InvalidInput
 from quadnav.geometry.transforms import rpy_to_matrix
-
-
-class FakeMpu(FakeBus):
-    def __init__(self, who=0x68):
-        super().__init__()
-        self.who = who
-        self.accel = np.array([0.0, 0.0, GRAVITY])
-        self.gyro = np.zeros(3)
-        self.noise = 0.0
-        self.rng = np.random.default_rng(1)
-
-    def sample(self):
-        afs = (self.regs.get((0x68, 0x1C), 0) >> 3) & 3
-        fs = (self.regs.get((0x68, 0x1B), 0) >> 3) & 3
-        a_lsb = 16384.0 / 2**afs / GRAVITY
-        g_lsb = 32768.0 / (250 * 2**fs) * 180 / math.pi
-        g = self.gyro + self.noise * self.rng.standard_normal(3)
-        vals = np.concatenate([np.round(self.accel * a_lsb), [0.0], np.round(g * g_lsb)])
-        return np.clip(vals, -32768, 32767).astype(">i2").tobytes()
-
-    def read_i2c_block_data(self, addr, reg, length):
-        assert (addr, reg, length) == (0x68, 0x3B, 14)
-        self.log.append(("rb", addr, reg, length))
-        return list(self.sample())
-
-    def on_read(self, addr, reg):
-        if reg == 0x75:
-            return self.who
-        return super().on_read(addr, reg)
 
 
 def specific_force(roll, pitch):

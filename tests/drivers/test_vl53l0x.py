@@ -2,72 +2,11 @@ import math
 import time
 
 import pytest
-from fakes_hw import FakeBus
+from fakes_hw import ADDR, FakeVl53
 
 from quadnav.drivers.base import RangeSensor
 from quadnav.drivers.vl53l0x import Vl53l0x
 from quadnav.errors import DeviceError
-
-ADDR = 0x29
-
-
-class FakeVl53(FakeBus):
-    """Behavioural VL53L0X: register pages selected by 0xFF, SPAD handshake, single-shot ranging."""
-
-    def __init__(self, *, model=0xEE, range_mm=734, status=11, ready_after=2, never_ready=False):
-        super().__init__()
-        self.page = 0
-        self.model = model
-        self.range_mm = range_mm
-        self.status = status
-        self.ready_after = ready_after
-        self.never_ready = never_ready
-        self.polls = 0
-        self.busy = 0
-        self.spad_polls = 0
-        self.interrupt = 0
-        self.page_regs = {(0, 0xB0 + k): 0xFF for k in range(6)}
-        self.page_regs[(1, 0x91)] = 0x3C     # stop variable
-        self.page_regs[(7, 0x92)] = 0x80 | 5  # aperture SPADs, 5 of them
-
-    def on_write(self, addr, reg, value):
-        assert addr == ADDR
-        if reg == 0xFF:
-            self.page = value
-            return
-        self.page_regs[(self.page, reg)] = value
-        if self.page == 0 and reg == 0x00 and value & 0x01:
-            self.busy = 1
-            self.polls = 0
-            self.interrupt = 0
-        if self.page == 0 and reg == 0x0B:
-            self.interrupt = 0
-        if self.page == 7 and reg == 0x83 and value == 0:
-            self.spad_polls = 0
-
-    def on_read(self, addr, reg):
-        if self.page == 0 and reg == 0xC0:
-            return self.model
-        if self.page == 0 and reg == 0x00:
-            if self.busy:
-                self.busy = 0
-                return 0x01
-            return 0x00
-        if self.page == 0 and reg == 0x13:
-            self.polls += 1
-            if not self.never_ready and self.polls > self.ready_after:
-                self.interrupt = 0x04
-            return self.interrupt
-        if self.page == 0 and reg == 0x14:
-            return (self.status << 3) | 0x01
-        if self.page == 0 and reg == 0x1E:
-            return self.range_mm >> 8
-        if self.page == 0 and reg == 0x1F:
-            return self.range_mm & 0xFF
-        if self.page == 7 and reg == 0x83:
-            self.spad_polls += 1
-            return 0x00 if self.spad_polls < 3 else 0x10
-        return self.page_regs.get((self.page, reg), 0)
 
 
 def make(bus, **kw):
