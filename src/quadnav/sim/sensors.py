@@ -609,7 +609,7 @@ class SimDepthCamera:
 
 
 class SimTof:
-    """A VL53L0X-like time-of-flight ranger beside the camera, looking along its optical axis.
+    """A VL53L0X-like time-of-flight ranger on the pan head, looking along the camera axis.
 
     Casts ``n_rings`` rings of rays (6, 12, ... per ring) plus the axis inside a cone of
     ``fov_deg`` full angle and reports the nearest hit (the strongest return of a real
@@ -622,50 +622,74 @@ class SimTof:
     ----------
     physics, clock : physics source, Clock
     servo : pan servo or None
-        The ToF turns with the camera (true horn angle).
+        The sensor turns with the camera (true horn angle).
     mount : CameraMount
+        Used when ``tof_mount`` is None: the beam is the camera's optical axis, from
+        ``offset_xyz`` in the camera optical frame.
+    tof_mount : object, optional
+        A robot profile's ``TofMount``: ``T_body_tof(pan_rad)`` (beam along its +z) and
+        ``fov_rad``, ``min_range_m``, ``max_range_m``, which then replace the arguments below.
     offset_xyz : tuple of float
-        Sensor position in the camera optical frame [m].
+        Sensor position in the camera optical frame [m] (without ``tof_mount``).
+    min_range_m, max_range_m, fov_deg, sigma_fraction, n_rings :
+        Sensor figures (VL53L0X: 5 cm - 1.2 m, 25 deg).
     base_body, T_world_body, geomgroup :
         As for :class:`SimDepthCamera`.
     seed : int
     """
 
     def __init__(self, physics: PhysicsSource, clock: ClockSource, *, servo: Any | None = None,
-                 mount: CameraMount | None = None, offset_xyz: tuple[float, float, float] = (0.0, 0.02, 0.0),
+                 mount: CameraMount | None = None, tof_mount: Any | None = None,
+                 offset_xyz: tuple[float, float, float] = (0.0, 0.02, 0.0),
                  min_range_m: float = 0.05, max_range_m: float = 1.2, fov_deg: float = 25.0,
                  sigma_fraction: float = 0.015, n_rings: int = 2, base_body: str | None = "base",
                  T_world_body: np.ndarray | None = None, geomgroup: tuple[int, ...] = (TERRAIN_GROUP,),
                  seed: int = 0):
+        if tof_mount is not None:
+            min_range_m, max_range_m = float(tof_mount.min_range_m), float(tof_mount.max_range_m)
+            fov_deg = math.degrees(float(tof_mount.fov_rad))
         if not (0 < min_range_m < max_range_m) or not (0 < fov_deg < 90) or sigma_fraction < 0 or n_rings < 0:
             raise InvalidInput("SimTof needs 0 < min_range_m < max_range_m, 0 < fov_deg < 90, sigma_fraction >= 0")
         self._pose = _BodyPose(physics, base_body, T_world_body)
         self._now = _time_getter(clock)
         self.servo = servo
         self.mount = mount if mount is not None else CameraMount()
+        self.tof_mount = tof_mount
         self.offset = np.asarray(offset_xyz, dtype=np.float64)
         self.min_range_m, self.max_range_m = float(min_range_m), float(max_range_m)
+        self.fov_rad = math.radians(fov_deg)
         self.sigma_fraction = float(sigma_fraction)
         self.geomgroup = tuple(geomgroup)
         self._rng = np.random.default_rng(seed)
-        half = math.radians(fov_deg) / 2
+        half = self.fov_rad / 2
         dirs = [np.array([0.0, 0.0, 1.0])]
         for r in range(1, n_rings + 1):
             a = half * r / n_rings
             for k in range(6 * r):
                 phi = 2 * math.pi * k / (6 * r)
                 dirs.append(np.array([math.sin(a) * math.cos(phi), math.sin(a) * math.sin(phi), math.cos(a)]))
-        self._dirs_cam = np.asarray(dirs)  # unit vectors in the optical frame
+        self._dirs = np.asarray(dirs)  # unit vectors in the sensor frame (beam = +z)
 
-    def read(self) -> RangeReading:
-        """One range reading [m] along the camera axis."""
-        model, data, T_wb = self._pose()
+    def T_world_sensor(self) -> np.ndarray:
+        """Actual sensor pose in the world (beam along its +z), from the servo's true angle."""
+        _, _, T_wb = self._pose()
+        return T_wb @ self._T_body_sensor()
+
+    def _T_body_sensor(self) -> np.ndarray:
         pan = self.servo.true_angle() if hasattr(self.servo, "true_angle") else (
             float(self.servo.angle()) if self.servo is not None else 0.0)
         lim = self.mount.pan_limit_rad
-        T_wc = T_wb @ self.mount.T_body_camera(float(np.clip(pan, -lim, lim)))
-        origin = T_wc[:3, :3] @ self.offset + T_wc[:3, 3]
-        vec = np.ascontiguousarray(self._dirs_cam @ T_wc[:3, :3].T)
+        pan = float(np.clip(pan, -lim, lim))
+        if self.tof_mount is not None:
+            return np.asarray(self.tof_mount.T_body_tof(pan), dtype=np.float64)
+        return self.mount.T_body_camera(pan) @ make_transform(None, self.offset)
+
+    def read(self) -> RangeReading:
+        """One range reading [m] along the beam."""
+        model, data, T_wb = self._pose()
+        T = T_wb @ self._T_body_sensor()
+        origin = np.ascontiguousarray(T[:3, 3])
+        vec = np.ascontiguousarray(self._dirs @ T[:3, :3].T)
         n = len(vec)
         geom = np.empty(n, np.int32)
         dist = np.empty(n, np.float64)

@@ -720,7 +720,8 @@ def world_to_spec(world: World) -> mujoco.MjSpec:
     """Build the MuJoCo terrain of a world (no robot, no physics options).
 
     The floor is a plane named ``floor`` with the world's friction; every box, stair step and
-    ramp slab is a box geom (``obs_*`` / ``terrain_*``) with the same friction. All of them are
+    ramp slab is a box geom (``obs_*`` / ``terrain_*``) with the same friction (contacts
+    ``solref = 0.01 1``, ``solimp = 0.9 0.95 0.001``, as FACTS.md). All of them are
     in geom group :data:`TERRAIN_GROUP`. The scene has a directional key light, a soft fill
     light, a gentle headlight and a checkered floor material for the viewer; no skybox.
 
@@ -748,13 +749,15 @@ def world_to_spec(world: World) -> mujoco.MjSpec:
     wb.add_light(name="fill", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0.0, 0.0, 5.0],
                  dir=[-0.4, -0.3, -0.85], diffuse=[0.25, 0.25, 0.25], specular=[0.0, 0.0, 0.0]).castshadow = False
     friction = [world.floor.friction, 0.005, 0.0001]
+    # contact softness as FACTS.md's stable settings (and the robot's feet)
+    contact = {"friction": friction, "solref": [0.01, 1.0], "solimp": [0.9, 0.95, 0.001, 0.5, 2.0],
+               "group": TERRAIN_GROUP}
     hx, hy = world.floor.half_size
-    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[hx, hy, 0.05], friction=friction,
-                group=TERRAIN_GROUP, rgba=list(fr), material="floor_mat")
+    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[hx, hy, 0.05], rgba=list(fr),
+                material="floor_mat", **contact)
     for s in world.solids():
         wb.add_geom(name=s.name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(s.center), size=list(s.half_size),
-                    quat=_quat_yaw_pitch(s.yaw_rad, s.pitch_rad), friction=friction, group=TERRAIN_GROUP,
-                    rgba=list(s.rgba))
+                    quat=_quat_yaw_pitch(s.yaw_rad, s.pitch_rad), rgba=list(s.rgba), **contact)
     return spec
 
 
