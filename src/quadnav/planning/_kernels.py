@@ -32,6 +32,7 @@ S_HEAP = 0
 S_EXPANSIONS = 1
 S_FOUND = 2
 S_NEXP = 3
+S_GEN = 4
 
 _DI = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
 _DJ = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
@@ -40,8 +41,6 @@ _DJ = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
 @njit(inline="always")
 def _heap_push(keys, nodes, size, key, node):
     i = size
-    keys[i] = key
-    nodes[i] = node
     while i > 0:
         parent = (i - 1) >> 1
         if keys[parent] <= key:
@@ -99,99 +98,116 @@ def _heuristic(i, j, gi, gj, heur, p, res, tol, explore, nx, ny):
     return h if h > 0.0 else 0.0
 
 
+# Columns of the per-cell label array (one 64-byte row per cell keeps a relaxation to one
+# cache line) and of the static cell array.
+L_COST, L_GLEN, L_KSUM, L_FMIN, L_PEN = 0, 1, 2, 3, 4
+LABEL_COLS = 8
+C_CLEAR, C_ELEV, C_PEN, C_BLOCKED = 0, 1, 2, 3
+CELL_COLS = 4
+
+
 @njit
-def astar_init(start, cost, glen, ksum, fmin, pen, parent, closed, heap_keys, heap_nodes, state,
-               clearance, mode, c):
-    """Reset the labels and push ``start`` (flat index)."""
-    cost[:] = np.inf
-    glen[:] = 0.0
-    ksum[:] = 0.0
-    fmin[:] = np.inf
-    pen[:] = 0.0
-    parent[:] = -1
-    closed[:] = 0
-    fmin[start] = clearance[start]
-    if mode == MODE_PAPER:
-        cost[start] = -c * clearance[start]
-    else:
-        cost[start] = 0.0
-    state[S_HEAP] = _heap_push(heap_keys, heap_nodes, 0, cost[start], start)
+def astar_init(start, lab, parent, stamp, heap_keys, heap_nodes, state, cells, mode, c):
+    """Start a new search from ``start`` (flat index) in O(1).
+
+    Labels are valid only where ``stamp[v] >= gen`` (``gen`` = ``state[S_GEN]``, bumped here):
+    ``stamp[v] == gen`` means open, ``gen + 1`` closed. Bumping the generation by 2 therefore
+    invalidates every label of the previous search without touching the arrays.
+    """
+    gen = state[S_GEN] + 2
+    state[S_GEN] = gen
+    lab[start, L_COST] = -c * cells[start, C_CLEAR] if mode == MODE_PAPER else 0.0
+    lab[start, L_GLEN] = 0.0
+    lab[start, L_KSUM] = 0.0
+    lab[start, L_FMIN] = cells[start, C_CLEAR]
+    lab[start, L_PEN] = 0.0
+    parent[start] = -1
+    stamp[start] = gen
+    state[S_HEAP] = _heap_push(heap_keys, heap_nodes, 0, lab[start, L_COST], start)
     state[S_EXPANSIONS] = 0
     state[S_FOUND] = -1
     state[S_NEXP] = 0
 
 
 @njit
-def astar_chunk(nx, ny, blocked, clearance, elevation, penalty, goal_mask, gi, gj, explore, mode, heur, p,
-                a, b, c, d, res, tol, min_clear, cost, glen, ksum, fmin, pen, parent, closed,
-                heap_keys, heap_nodes, state, record, expanded, max_steps):
+def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, c, d, res, tol, min_clear,
+                lab, parent, stamp, heap_keys, heap_nodes, state, record, expanded, max_steps):
     """Run up to ``max_steps`` expansions of the A* core.
 
-    Cells are flat indices ``i * ny + j``. ``blocked`` (uint8) cells and cells with
-    ``clearance < min_clear`` are never entered. A diagonal step is allowed only when both
-    orthogonal neighbours are enterable (no corner cutting). The search stops when a cell with
-    ``goal_mask`` set is popped.
+    Cells are flat indices ``i * ny + j``; ``cells[v]`` holds (clearance, elevation, penalty,
+    blocked). Blocked cells and cells with ``clearance < min_clear`` are never entered. A
+    diagonal step is allowed only when neither orthogonal neighbour is blocked (no corner
+    cutting). The search stops when a cell with ``goal_mask`` set is popped.
 
     Returns FOUND (``state[S_FOUND]`` holds the goal cell), EXHAUSTED (open list empty) or
     CONTINUE (step budget of this chunk used up; call again to resume).
     """
     sqrt2 = np.sqrt(2.0)
     size = state[S_HEAP]
+    gen = state[S_GEN]
     steps = 0
     while size > 0:
         if steps >= max_steps:
+            state[S_EXPANSIONS] += steps
             state[S_HEAP] = size
             return CONTINUE
         u, size = _heap_pop(heap_keys, heap_nodes, size)
-        if closed[u]:
-            continue  # stale duplicate (lazy deletion)
-        closed[u] = 1
+        if stamp[u] > gen:
+            continue  # stale duplicate of a closed cell (lazy deletion)
+        stamp[u] = gen + 1
         steps += 1
-        state[S_EXPANSIONS] += 1
         if record:
             expanded[state[S_NEXP]] = u
             state[S_NEXP] += 1
         if goal_mask[u]:
+            state[S_EXPANSIONS] += steps
             state[S_FOUND] = u
             state[S_HEAP] = size
             return FOUND
         ui = u // ny
         uj = u - ui * ny
+        cost_u = lab[u, L_COST]
+        glen_u = lab[u, L_GLEN]
+        ksum_u = lab[u, L_KSUM]
+        fmin_u = lab[u, L_FMIN]
+        pen_u = lab[u, L_PEN]
+        elev_u = cells[u, C_ELEV]
+        cpen_u = cells[u, C_PEN]
         for k in range(8):
             vi = ui + _DI[k]
             vj = uj + _DJ[k]
             if vi < 0 or vi >= nx or vj < 0 or vj >= ny:
                 continue
             v = vi * ny + vj
-            if closed[v] or blocked[v] or clearance[v] < min_clear:
+            sv = stamp[v]
+            if sv > gen or cells[v, C_BLOCKED] != 0.0 or cells[v, C_CLEAR] < min_clear:
                 continue
             if k >= 4:
-                o1 = ui * ny + vj
-                o2 = vi * ny + uj
                 # Corner cutting is judged on obstacles only; the clearance threshold of
                 # paper_exact restricts the cells a path visits, not the corners it passes.
-                if blocked[o1] or blocked[o2]:
+                if cells[ui * ny + vj, C_BLOCKED] != 0.0 or cells[vi * ny + uj, C_BLOCKED] != 0.0:
                     continue
                 step = sqrt2 * res
             else:
                 step = res
-            dh = abs(elevation[v] - elevation[u])
-            ng = glen[u] + step
-            nk = ksum[u] + dh
-            npen = pen[u] + step * 0.5 * (penalty[u] + penalty[v])
-            nf = min(fmin[u], clearance[v])
+            dh = abs(cells[v, C_ELEV] - elev_u)
+            ng = glen_u + step
+            nk = ksum_u + dh
+            spen = step * 0.5 * (cpen_u + cells[v, C_PEN])
+            nf = min(fmin_u, cells[v, C_CLEAR])
             if mode == MODE_PLAIN:
                 ncost = ng
             elif mode == MODE_ADDITIVE:
-                ncost = cost[u] + a * step + c * step * 0.5 * (penalty[u] + penalty[v]) + d * dh
+                ncost = cost_u + a * step + c * spen + d * dh
             else:
                 ncost = a * ng - c * nf + d * nk
-            if ncost < cost[v]:
-                cost[v] = ncost
-                glen[v] = ng
-                ksum[v] = nk
-                pen[v] = npen
-                fmin[v] = nf
+            if sv < gen or ncost < lab[v, L_COST]:
+                stamp[v] = gen
+                lab[v, L_COST] = ncost
+                lab[v, L_GLEN] = ng
+                lab[v, L_KSUM] = nk
+                lab[v, L_PEN] = pen_u + spen
+                lab[v, L_FMIN] = nf
                 parent[v] = u
                 h = _heuristic(vi, vj, gi, gj, heur, p, res, tol, explore, nx, ny)
                 if mode == MODE_PLAIN:
@@ -199,6 +215,7 @@ def astar_chunk(nx, ny, blocked, clearance, elevation, penalty, goal_mask, gi, g
                 else:
                     key = ncost + b * h
                 size = _heap_push(heap_keys, heap_nodes, size, key, v)
+    state[S_EXPANSIONS] += steps
     state[S_HEAP] = size
     return EXHAUSTED
 

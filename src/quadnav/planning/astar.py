@@ -36,7 +36,9 @@ quadnav allows it, but then the search is greedy and not optimal.
 
 from __future__ import annotations
 
+import threading
 import time
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,57 +71,87 @@ class SearchOutcome:
 
 
 class _Workspace:
-    """Label and heap arrays for one grid size (reused across the searches of ``paper_exact``)."""
+    """Label and heap arrays for one grid size (reused across searches)."""
 
     def __init__(self, n: int, record: bool) -> None:
-        self.cost = np.empty(n)
-        self.glen = np.empty(n)
-        self.ksum = np.empty(n)
-        self.fmin = np.empty(n)
-        self.pen = np.empty(n)
+        self.lab = np.empty((n, K.LABEL_COLS))
         self.parent = np.empty(n, np.int64)
-        self.closed = np.empty(n, np.uint8)
+        self.stamp = np.zeros(n, np.int64)  # generation stamps (see _kernels.astar_init)
         self.heap_keys = np.empty(8 * n + 8)
         self.heap_nodes = np.empty(8 * n + 8, np.int64)
-        self.state = np.zeros(4, np.int64)
+        self.state = np.zeros(5, np.int64)
         self.expanded = np.empty(n if record else 1, np.int64)
+
+    @property
+    def n(self) -> int:
+        return int(self.parent.size)
+
+    def cost(self, v: int) -> float:
+        return float(self.lab[v, K.L_COST])
+
+    def closed_mask(self) -> np.ndarray:
+        """Cells closed by the last search, shape (n,) bool."""
+        return self.stamp == self.state[K.S_GEN] + 1
+
+
+_LOCAL = threading.local()
+
+
+def _workspace(n: int, record: bool) -> _Workspace:
+    """A per-thread cached workspace for grids of ``n`` cells.
+
+    Re-using the arrays avoids re-faulting ~10 MB of fresh pages per query on a 200x200 grid,
+    which otherwise costs more than the search itself. The kernels release the GIL, so the
+    cache is per thread.
+    """
+    ws = getattr(_LOCAL, "ws", None)
+    if ws is None or ws.n != n or (record and ws.expanded.size != n):
+        ws = _Workspace(n, record)
+        _LOCAL.ws = ws
+    return ws
 
 
 @dataclass
 class _Grid:
     nx: int
     ny: int
-    blocked: np.ndarray
-    clearance: np.ndarray
-    elevation: np.ndarray
-    penalty: np.ndarray
+    cells: np.ndarray  # (nx*ny, 4) float64: clearance, elevation, penalty, blocked
     res: float
 
     @classmethod
     def of(cls, cm: CostMap) -> _Grid:
+        """The kernel's view of a cost map (cached per thread for the last cost map seen)."""
+        cached = getattr(_LOCAL, "grid", None)
+        if cached is not None and cached[0]() is cm:
+            return cached[1]
+        grid = cls._build(cm)
+        _LOCAL.grid = (weakref.ref(cm), grid)
+        return grid
+
+    @classmethod
+    def _build(cls, cm: CostMap) -> _Grid:
         nx, ny = cm.shape
-        pen = cm.penalty if cm.penalty is not None else np.zeros(cm.shape, np.float32)
-        return cls(nx, ny, np.ascontiguousarray(cm.inflated, dtype=np.uint8).ravel(),
-                   np.ascontiguousarray(cm.clearance, dtype=np.float64).ravel(),
-                   np.ascontiguousarray(cm.elevation, dtype=np.float64).ravel(),
-                   np.ascontiguousarray(pen, dtype=np.float64).ravel(), float(cm.resolution))
+        cells = np.empty((nx * ny, K.CELL_COLS))
+        cells[:, K.C_CLEAR] = np.asarray(cm.clearance).ravel()
+        cells[:, K.C_ELEV] = np.asarray(cm.elevation).ravel()
+        cells[:, K.C_PEN] = 0.0 if cm.penalty is None else np.asarray(cm.penalty).ravel()
+        cells[:, K.C_BLOCKED] = np.asarray(cm.inflated).ravel()
+        return cls(nx, ny, cells, float(cm.resolution))
 
 
 def _run(grid: _Grid, ws: _Workspace, start: int, goal_mask: np.ndarray, goal_cell: tuple[int, int], *,
          explore: bool, mode: str, heuristic: str, minkowski_p: float, a: float, b: float, c: float, d: float,
          tol: float, min_clear: float, max_expansions: int, deadline: float, record: bool) -> SearchOutcome:
     code = _MODE_CODE[mode]
-    K.astar_init(start, ws.cost, ws.glen, ws.ksum, ws.fmin, ws.pen, ws.parent, ws.closed, ws.heap_keys,
-                 ws.heap_nodes, ws.state, grid.clearance, code, c)
+    K.astar_init(start, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.state, grid.cells, code, c)
     heur = HEURISTICS[heuristic]
     budget_left = max_expansions
     timed = np.isfinite(deadline)
     while True:
         steps = min(budget_left, _CHUNK) if timed else budget_left
         before = int(ws.state[K.S_EXPANSIONS])
-        rc = K.astar_chunk(grid.nx, grid.ny, grid.blocked, grid.clearance, grid.elevation, grid.penalty, goal_mask,
-                           goal_cell[0], goal_cell[1], explore, code, heur, float(minkowski_p), a, b, c, d, grid.res,
-                           tol, min_clear, ws.cost, ws.glen, ws.ksum, ws.fmin, ws.pen, ws.parent, ws.closed,
+        rc = K.astar_chunk(grid.nx, grid.ny, grid.cells, goal_mask, goal_cell[0], goal_cell[1], explore, code, heur,
+                           float(minkowski_p), a, b, c, d, grid.res, tol, min_clear, ws.lab, ws.parent, ws.stamp,
                            ws.heap_keys, ws.heap_nodes, ws.state, record, ws.expanded, steps)
         budget_left -= int(ws.state[K.S_EXPANSIONS]) - before
         expanded = ws.expanded[: ws.state[K.S_NEXP]].copy() if record else None
@@ -127,7 +159,7 @@ def _run(grid: _Grid, ws: _Workspace, start: int, goal_mask: np.ndarray, goal_ce
         if rc == K.FOUND:
             goal = int(ws.state[K.S_FOUND])
             cells = K.trace_path(ws.parent, goal, grid.ny)
-            return SearchOutcome(PlanStatus.SUCCESS, cells, n_exp, expanded, objective=float(ws.cost[goal]))
+            return SearchOutcome(PlanStatus.SUCCESS, cells, n_exp, expanded, objective=ws.cost(goal))
         if rc == K.EXHAUSTED:
             return SearchOutcome(PlanStatus.NO_PATH, np.zeros((0, 2), np.int64), n_exp, expanded,
                                  "no path: every reachable free cell was expanded")
@@ -186,7 +218,7 @@ def astar_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, goal_ce
     if heuristic not in HEURISTICS:
         raise InvalidInput(f"heuristic must be one of {sorted(HEURISTICS)}, got {heuristic!r}")
     grid = _grid or _Grid.of(costmap)
-    ws = _ws or _Workspace(grid.nx * grid.ny, record_expanded)
+    ws = _ws or _workspace(grid.nx * grid.ny, record_expanded)
     si, sj = _cell_index(costmap, start_cell)
     gm = np.ascontiguousarray(goal_mask, dtype=np.uint8).ravel()
     if gm.size != grid.nx * grid.ny:
@@ -270,7 +302,7 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
     if c < 0:
         raise InvalidInput("paper_exact needs c >= 0")
     grid = _Grid.of(costmap)
-    ws = _Workspace(grid.nx * grid.ny, record_expanded)
+    ws = _workspace(grid.nx * grid.ny, record_expanded)
     deadline = np.inf if time_limit_s is None else time.perf_counter() + float(time_limit_s)
     si, sj = _cell_index(costmap, start_cell)
     gm = np.ascontiguousarray(goal_mask, dtype=bool)

@@ -40,9 +40,13 @@ def point_goal_mask(costmap: CostMap, goal_cell: tuple[int, int], *, goal_tolera
     """
     nx, ny = costmap.shape
     gi, gj = goal_cell
-    ii, jj = np.ogrid[:nx, :ny]
-    dist = np.hypot(ii - gi, jj - gj) * costmap.resolution
-    return (dist <= goal_tolerance_m + 1e-9) & free_mask(costmap)
+    r = int(np.ceil(goal_tolerance_m / costmap.resolution)) + 1
+    i0, i1, j0, j1 = max(gi - r, 0), min(gi + r + 1, nx), max(gj - r, 0), min(gj + r + 1, ny)
+    ii, jj = np.ogrid[i0:i1, j0:j1]
+    mask = np.zeros((nx, ny), bool)
+    win = np.hypot(ii - gi, jj - gj) * costmap.resolution <= goal_tolerance_m + 1e-9
+    mask[i0:i1, j0:j1] = win & ~np.asarray(costmap.inflated)[i0:i1, j0:j1]
+    return mask
 
 
 def escape_cell(costmap: CostMap, cell: tuple[int, int]) -> tuple[int, int] | None:
@@ -68,7 +72,7 @@ def reachable_mask(costmap: CostMap, start_cell: tuple[int, int]) -> np.ndarray:
     _run(grid, ws, start_cell[0] * grid.ny + start_cell[1], goal, (0, 0), explore=True, mode="plain",
          heuristic="euclidean", minkowski_p=2.0, a=1.0, b=0.0, c=0.0, d=0.0, tol=0.0, min_clear=-np.inf,
          max_expansions=grid.nx * grid.ny + 1, deadline=np.inf, record=False)
-    return ws.closed.reshape(costmap.shape).astype(bool)
+    return ws.closed_mask().reshape(costmap.shape)
 
 
 def nearest_reachable_cell(costmap: CostMap, start_cell: tuple[int, int], goal_xy, *,
