@@ -1,0 +1,1323 @@
+"""Procedural gait generation from a Bezier path (paper 4.6).
+
+The algorithm, as the paper describes it
+----------------------------------------
+* The body is simulated following the curve at the gait's speed, heading tangent to the curve,
+  while every foot in stance keeps its position in the path ("world") frame.
+* Each leg has a *reachable region*: a disc of radius ``reach_radius_m`` in the ground plane around
+  its nominal foothold, expressed in the **gait frame** (the body's position and heading on the
+  curve, without the crawl's body shift), additionally bounded by the leg's IK workspace (the
+  radius is reduced until the whole disc is reachable). When a stance foot is projected to leave
+  its region, the leg steps.
+* A new foothold is chosen by forward-simulating the body along the curve: the foot lands where
+  it will pass under its nominal position at mid-stance (halfway between touchdown and the
+  predicted next lift-off). The swing is a smooth arc of given lift height and duration with zero
+  velocity at lift-off and touchdown.
+* **Reference-leg staggering.** When the reference leg steps, the body is forward-simulated until
+  the reference leg's *next* step (when its new foothold would leave the region); the distance
+  ``D`` the body travels in between is the cycle, and the other legs are told to step after
+  1/4, 1/2 and 3/4 of it (crawl, order FR -> RL -> FL -> RR for reference FR, i.e. the classic
+  RR-FR-RL-FL wave) or, for the trot, the diagonal partner steps with the reference leg and the
+  other pair at 1/2. If a leg would leave its region before its turn, ``D`` is shortened so that
+  it does not (this also starts the gait from a standing robot).
+* **Reference-leg switching.** The candidates are the front legs (FR, FL). When the candidate that
+  is not the reference steps, the body is forward-simulated: the distance to that leg's own next
+  step is compared with the distance between the reference leg's next step and the one after;
+  the shorter interval (the leg moving fastest, on the outside of the turn) becomes the
+  reference. On a left turn the reference is the right front leg and vice versa.
+
+What quadnav adds to make it walk
+---------------------------------
+* Statically stable gaits (``crawl``, ``rough``) move one leg at a time and shift the body so that
+  the centre of mass (``profile.com_xyz``) stays ``stability_margin_m`` inside the support triangle
+  during every swing; the shift is piecewise linear in time between swing start/end knots.
+  The body *path* (``body_pose[:, :2]``) therefore deviates from the curve by the shift;
+  trot has no shift and follows the curve exactly.
+* Standing starts: the legs first step in place to the staggered footholds of a steady cycle
+  (gait initiation), then the body accelerates (``accel_mps2``) and decelerates to a stop at the
+  end. On curves the body slows so that no foot moves faster than ``speed_mps`` relative to it.
+* ``end_stance=True`` steps every foot back under its hip at the end (and centres the body).
+* Terrain (``rough`` gait, or any gait given ``terrain``): feet land on the terrain height,
+  footholds are moved off edges and unknown cells (:func:`quadnav.gait.terrain.choose_foothold`),
+  swings clear the terrain under them, and the body height follows the mean foot height and the
+  body pitch the front-to-rear foot height difference (slopes, stairs). Nominal footholds are the
+  vertical projections of the hips (yaw-only gait frame), which puts the feet uphill of where a
+  pitched body would put them (the ``h tan(slope)`` shift a slope needs).
+* Chaining: :func:`plan_gait_with_state` also returns the :class:`GaitState` at the end (feet,
+  body pose, reference leg, each leg's remaining distance to its next scheduled step and the
+  current interval). Passing it as ``initial_state`` continues the same cycle on the next path;
+  :func:`final_state` recovers it from a plan.
+
+Frames and units: path frame (REP 103, z up; the floor of a flat world at z = 0); feet are foot
+*sphere centres* (ground + ``profile.foot_radius_m``), as in :mod:`quadnav.gait.kinematics`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadnav.conventions import FL, FR, LEG_NAMES, RL, RR
+from quadnav.errors import InvalidInput, Unreachable
+from quadnav.gait.presets import GAIT_NAMES, GaitPreset, get_preset
+from quadnav.gait.terrain import Terrain, as_terrain, choose_foothold
+from quadnav.types import BezierPath, GaitPlan, HeightMap
+
+__all__ = [
+    "GaitState",
+    "PlannedGait",
+    "plan_gait",
+    "plan_gait_with_state",
+    "plan_spot_turn",
+    "final_state",
+    "support_margin",
+    "gait_summary",
+    "save_plan",
+    "load_plan",
+    "CANDIDATE_LEGS",
+    "CRAWL_ORDER",
+]
+
+#: Legs that may be the reference leg (the front legs of each side, paper figure 31).
+CANDIDATE_LEGS: tuple[int, int] = (FR, FL)
+#: Crawl stepping order (cyclic): the reference leg, then 1/4, 1/2, 3/4 of the interval later.
+CRAWL_ORDER: tuple[int, int, int, int] = (FR, RL, FL, RR)
+_DIAGONAL = {FR: RL, RL: FR, FL: RR, RR: FL}
+
+_DS = 0.002  # arc-length grid of the simulated body [m]
+_EXT = 1.0  # straight extension of the track before the start and after the end [m]
+_SWITCH_HYSTERESIS = 0.02  # a candidate must be 2 % faster to become the reference leg
+_AT_NOMINAL_M = 0.005  # feet closer than this to their target do not step in place
+
+
+# ---------------------------------------------------------------------------------------------
+# State and result types
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GaitState:
+    """Where the robot's gait stands between two plans (all in the path frame).
+
+    Parameters
+    ----------
+    feet_world : ndarray, shape (4, 3)
+        Foot sphere centres [m] (all feet down).
+    body_pose : ndarray, shape (6,)
+        Body pose (x, y, z [m], roll, pitch, yaw [rad]) including any body shift.
+    gait_pose : ndarray, shape (3,)
+        (x, y [m], yaw [rad]) of the gait frame: the point of the curve the body follows,
+        without the static gaits' body shift. The next path should start here.
+    reference_leg : int
+        Current reference leg (0..3, FR, FL, RR, RL).
+    next_step_m : ndarray, shape (4,)
+        Body travel [m] until each leg's scheduled next step (``inf``: none scheduled).
+    interval_m : float
+        Current reference interval D [m] (NaN when standing).
+    standing : bool
+        True when the feet are at their nominal footholds with no cycle in progress.
+    t_s : float
+        Time of the state on the plan's clock [s].
+    """
+
+    feet_world: np.ndarray
+    body_pose: np.ndarray
+    gait_pose: np.ndarray
+    reference_leg: int = FR
+    next_step_m: np.ndarray = field(default_factory=lambda: np.full(4, np.inf))
+    interval_m: float = float("nan")
+    standing: bool = True
+    t_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        f = np.array(self.feet_world, dtype=np.float64)
+        bp = np.array(self.body_pose, dtype=np.float64)
+        gp = np.array(self.gait_pose, dtype=np.float64)
+        ns = np.array(self.next_step_m, dtype=np.float64)
+        if f.shape != (4, 3) or not np.all(np.isfinite(f)):
+            raise InvalidInput(f"GaitState.feet_world must be finite with shape (4, 3), got {f.shape}")
+        if bp.shape != (6,) or not np.all(np.isfinite(bp)):
+            raise InvalidInput(f"GaitState.body_pose must be finite with shape (6,), got {bp.shape}")
+        if gp.shape != (3,) or not np.all(np.isfinite(gp)):
+            raise InvalidInput(f"GaitState.gait_pose must be finite with shape (3,), got {gp.shape}")
+        if ns.shape != (4,) or np.any(np.isnan(ns)) or np.any(ns < 0):
+            raise InvalidInput("GaitState.next_step_m must be 4 non-negative distances (inf = none)")
+        if int(self.reference_leg) not in (0, 1, 2, 3):
+            raise InvalidInput(f"GaitState.reference_leg must be 0..3, got {self.reference_leg}")
+        for name, a in (("feet_world", f), ("body_pose", bp), ("gait_pose", gp), ("next_step_m", ns)):
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "reference_leg", int(self.reference_leg))
+
+    @classmethod
+    def standing_at(cls, profile: Any, *, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
+                    ground_z: float = 0.0, body_height_m: float | None = None) -> GaitState:
+        """A robot standing on flat ground at ``ground_z`` with its feet at the nominal stance."""
+        h = profile.body_height_m if body_height_m is None else float(body_height_m)
+        c, s = math.cos(yaw), math.sin(yaw)
+        n = np.asarray(profile.stance_feet, dtype=np.float64)
+        feet = np.empty((4, 3))
+        feet[:, 0] = x + c * n[:, 0] - s * n[:, 1]
+        feet[:, 1] = y + s * n[:, 0] + c * n[:, 1]
+        feet[:, 2] = ground_z + profile.foot_radius_m
+        z = ground_z + profile.foot_radius_m + h
+        return cls(feet, np.array([x, y, z, 0.0, 0.0, yaw]), np.array([x, y, yaw]))
+
+
+@dataclass(frozen=True)
+class PlannedGait(GaitPlan):
+    """A :class:`~quadnav.types.GaitPlan` with the planner's final state and diagnostics.
+
+    Parameters
+    ----------
+    state : GaitState or None
+        State at the end of the plan (see :func:`final_state`).
+    meta : dict
+        Diagnostics: ``steps`` (K, 7) array (t_lift, t_land, leg, s_lift [m], is_reference,
+        forced, in_place), ``reach_radius_m`` (radius used after the IK bound), ``forced_steps``,
+        ``reference_switches``, ``walked_m``, ``path_length_m``, ``phase_times`` (start of
+        walking, end of walking, end [s]), ``gait_xy`` (T, 2) gait-frame positions, ``params``.
+    """
+
+    state: GaitState | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------------------------
+# The simulated body: a track of poses over arc length
+# ---------------------------------------------------------------------------------------------
+
+
+class _Track:
+    """Gait-frame poses (x, y, yaw) on a uniform grid of the progress variable ``s`` [m].
+
+    ``s`` is the body's arc length along the curve (or, for a spot turn, the arc walked by the
+    feet). The grid extends ``_EXT`` before 0 and after ``length`` (straight continuation), so the
+    forward simulation can look past the end.
+    """
+
+    def __init__(self, s0: float, xy: np.ndarray, yaw: np.ndarray, length: float, speed_factor: np.ndarray):
+        self.s0 = s0
+        self.xy = xy
+        self.yaw = yaw
+        self.c = np.cos(yaw)
+        self.sn = np.sin(yaw)
+        self.length = float(length)
+        self.n = xy.shape[0]
+        self.speed_factor = speed_factor  # max foot speed / body speed at each grid point
+
+    def index(self, s: float) -> float:
+        return (s - self.s0) / _DS
+
+    def pose(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Gait-frame xy (M, 2) and yaw (M,) at progress ``s`` (clamped to the grid)."""
+        s = np.atleast_1d(np.asarray(s, dtype=np.float64))
+        f = np.clip((s - self.s0) / _DS, 0.0, self.n - 1.000001)
+        i = np.floor(f).astype(np.int64)
+        w = f - i
+        xy = self.xy[i] * (1 - w)[:, None] + self.xy[i + 1] * w[:, None]
+        yaw = self.yaw[i] * (1 - w) + self.yaw[i + 1] * w
+        return xy, yaw
+
+    def to_world(self, s: float, local_xy: np.ndarray) -> np.ndarray:
+        """Gait-frame point(s) (..., 2) at progress ``s`` to path-frame xy."""
+        xy, yaw = self.pose(s)
+        c, sn = math.cos(yaw[0]), math.sin(yaw[0])
+        p = np.atleast_2d(np.asarray(local_xy, dtype=np.float64))
+        return np.stack([xy[0, 0] + c * p[..., 0] - sn * p[..., 1], xy[0, 1] + sn * p[..., 0] + c * p[..., 1]], -1)
+
+    def offset(self, s: float, world_xy: np.ndarray, nominal: np.ndarray) -> float:
+        """Ground-plane distance [m] of a foot at ``world_xy`` from ``nominal`` in the gait frame at ``s``."""
+        xy, yaw = self.pose(s)
+        c, sn = math.cos(yaw[0]), math.sin(yaw[0])
+        dx, dy = world_xy[0] - xy[0, 0], world_xy[1] - xy[0, 1]
+        return math.hypot(c * dx + sn * dy - nominal[0], -sn * dx + c * dy - nominal[1])
+
+    def exit_s(self, world_xy: np.ndarray, nominal: np.ndarray, s_from: float, radius: float) -> float:
+        """First progress ``s >= s_from`` at which the foot leaves its region (``inf`` if not on the grid)."""
+        if self.offset(s_from, world_xy, nominal) > radius:
+            return s_from
+        i0 = int(math.floor(self.index(s_from))) + 1
+        if i0 >= self.n:
+            return math.inf
+        step = 256
+        prev_s, prev_e = s_from, self.offset(s_from, world_xy, nominal) - radius
+        while i0 < self.n:
+            i1 = min(i0 + step, self.n)
+            dx = world_xy[0] - self.xy[i0:i1, 0]
+            dy = world_xy[1] - self.xy[i0:i1, 1]
+            c, sn = self.c[i0:i1], self.sn[i0:i1]
+            e = np.hypot(c * dx + sn * dy - nominal[0], -sn * dx + c * dy - nominal[1]) - radius
+            hit = np.flatnonzero(e > 0)
+            if hit.size:
+                k = int(hit[0])
+                s_k = self.s0 + (i0 + k) * _DS
+                if k > 0:
+                    prev_s, prev_e = s_k - _DS, float(e[k - 1])
+                ek = float(e[k])
+                return prev_s + (s_k - prev_s) * (-prev_e) / max(ek - prev_e, 1e-12)
+            prev_s, prev_e = self.s0 + (i1 - 1) * _DS, float(e[-1])
+            i0 = i1
+            step *= 2
+        return math.inf
+
+
+def _path_track(path: BezierPath, foot_xy: np.ndarray) -> _Track:
+    """Track of a Bezier path; raises InvalidInput for a zero-length path or a cusp."""
+    n_per = 256
+    u = np.linspace(0.0, path.n_segments, path.n_segments * n_per + 1)
+    pts = path.evaluate(u)
+    d = np.diff(pts, axis=0)
+    seg = np.hypot(d[:, 0], d[:, 1])
+    length = float(seg.sum())
+    if not length > 1e-3:
+        raise InvalidInput(f"the path has zero length ({length * 1000:.2f} mm); nothing to walk")
+    keep = seg > 1e-9
+    d, seg = d[keep], seg[keep]
+    mids_s = np.cumsum(seg) - 0.5 * seg
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.diff(heading) + np.pi) % (2 * np.pi) - np.pi)
+    if turn.size and turn.max() > math.radians(60.0):
+        k = int(np.argmax(turn))
+        at = pts[1:][keep][k]
+        raise InvalidInput(
+            f"the path has a cusp (heading reverses by {math.degrees(turn[k]):.0f} deg) at "
+            f"({at[0]:.3f}, {at[1]:.3f}) m; the gait cannot walk backwards along a curve - split the path or "
+            "plan a spot turn"
+        )
+    heading = np.unwrap(heading)
+    node_s = np.concatenate([[0.0], np.cumsum(seg)])
+    node_xy = np.concatenate([pts[:1], pts[1:][keep]])
+    s_grid = np.arange(-_EXT, length + _EXT + _DS, _DS)
+    xy = np.empty((s_grid.size, 2))
+    for k in range(2):
+        xy[:, k] = np.interp(s_grid, node_s, node_xy[:, k])
+    yaw = np.interp(s_grid, mids_s, heading)
+    # Straight continuation beyond both ends along the end tangents.
+    before, after = s_grid < 0, s_grid > length
+    h0, h1 = heading[0], heading[-1]
+    xy[before] = node_xy[0] + s_grid[before, None] * np.array([math.cos(h0), math.sin(h0)])
+    xy[after] = node_xy[-1] + (s_grid[after, None] - length) * np.array([math.cos(h1), math.sin(h1)])
+    kappa = np.gradient(yaw, _DS)
+    # |velocity| of each nominal foot relative to the body per unit body speed: |e_x + kappa z x n|.
+    fx, fy = foot_xy[:, 0], foot_xy[:, 1]
+    factor = np.sqrt((1.0 - kappa[:, None] * fy[None]) ** 2 + (kappa[:, None] * fx[None]) ** 2).max(axis=1)
+    return _Track(float(s_grid[0]), xy, yaw, length, np.maximum(factor, 1.0))
+
+
+def _turn_track(angle: float, x: float, y: float, yaw0: float, rho: float) -> _Track:
+    """Track of a spot turn: fixed position, yaw = yaw0 + sign * s / rho (s = arc of the feet)."""
+    length = abs(angle) * rho
+    s_grid = np.arange(-_EXT, length + _EXT + _DS, _DS)
+    xy = np.tile([x, y], (s_grid.size, 1)).astype(np.float64)
+    yaw = yaw0 + math.copysign(1.0, angle) * s_grid / rho
+    return _Track(float(s_grid[0]), xy, yaw, length, np.ones(s_grid.size))
+
+
+def _speed_profile(track: _Track, v_max: float, accel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Body progress grid s (N,) over [0, length] and the time t (N,) at which it is reached."""
+    i0 = int(round(-track.s0 / _DS))
+    i1 = int(math.floor((track.length - track.s0) / _DS + 1e-9))
+    s = track.s0 + np.arange(i0, i1 + 1) * _DS
+    if s[-1] < track.length - 1e-12:
+        s = np.append(s, track.length)
+    s[0] = 0.0
+    cap = v_max / track.speed_factor[np.clip(np.round((s - track.s0) / _DS).astype(int), 0, track.n - 1)]
+    ds = np.diff(s)
+    v = np.minimum(cap, np.inf)
+    v[0] = 0.0
+    for i in range(1, v.size):  # forward pass: acceleration limit from rest
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2 * accel * ds[i - 1]))
+    v[-1] = 0.0
+    for i in range(v.size - 2, -1, -1):  # backward pass: stop at the end
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2 * accel * ds[i]))
+    vm = v[:-1] + v[1:]
+    dt = np.where(vm > 0, 2 * ds / np.maximum(vm, 1e-12), 0.0)
+    if np.any(vm <= 0):  # a one-cell path: v stays 0; move at the accel-limited pace
+        dt[vm <= 0] = np.sqrt(2 * ds[vm <= 0] / accel)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    return s, t
+
+
+# ---------------------------------------------------------------------------------------------
+# The planner
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Step:
+    leg: int
+    t_lift: float
+    t_land: float
+    p0: np.ndarray  # (3,) foot sphere centre at lift-off
+    p1: np.ndarray  # (3,) at touchdown
+    apex: float  # swing apex z of the sphere centre
+    s_lift: float
+    is_ref: bool
+    forced: bool
+    in_place: bool
+
+
+def _fractions(gait_static: bool, ref: int) -> dict[int, float]:
+    """Fraction of the reference interval after which each other leg steps."""
+    if gait_static:
+        k = CRAWL_ORDER.index(ref)
+        return {CRAWL_ORDER[(k + j) % 4]: j / 4.0 for j in (1, 2, 3)}
+    partner = _DIAGONAL[ref]
+    others = [leg for leg in range(4) if leg not in (ref, partner)]
+    return {partner: 0.0, others[0]: 0.5, others[1]: 0.5}
+
+
+class _Planner:
+    def __init__(self, track: _Track, profile: Any, p: GaitPreset, *, control_hz: float, terrain: Terrain | None,
+                 state: GaitState, end_stance: bool, body_height: float, flat_z: float, spot_turn: bool):
+        self.track = track
+        self.profile = profile
+        self.p = p
+        self.hz = control_hz
+        self.terrain = terrain
+        self.state = state
+        self.end_stance = end_stance
+        self.h = body_height
+        self.flat_z = flat_z
+        self.spot_turn = spot_turn
+        self.fr = float(profile.foot_radius_m)
+        self.nominal = np.asarray(profile.stance_feet, dtype=np.float64)[:, :2].copy()
+        self.static = p.static
+        self.tsw = p.swing_time_s
+        self.s_grid, self.t_grid = _speed_profile(track, p.speed_mps, p.accel_mps2)
+        self.t_walk = float(self.t_grid[-1])
+        self.r = p.reach_radius_m
+        self.steps: list[_Step] = []
+        self.switches = 0
+        self.forced = 0
+
+    # ---- time maps of the walking phase (t relative to its start) ----
+    def s_of_t(self, t: float | np.ndarray) -> np.ndarray | float:
+        return np.interp(t, self.t_grid, self.s_grid)
+
+    def t_of_s(self, s: float) -> float:
+        return float(np.interp(s, self.s_grid, self.t_grid))
+
+    # ---- footholds ----
+    def ground(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if self.terrain is None:
+            return np.full(xy.shape[0], self.flat_z)
+        return self.terrain.height(xy)
+
+    def exit(self, leg: int, xy: np.ndarray, s_from: float) -> float:
+        return self.track.exit_s(xy, self.nominal[leg], s_from, self.r)
+
+    def _nominal_at(self, leg: int, s_mid: float) -> np.ndarray:
+        return self.track.to_world(s_mid, self.nominal[leg])[0]
+
+    def _inside_at_landing(self, leg: int, s_land: float, s_mid: float, e: float) -> tuple[np.ndarray, float]:
+        """Pull the mid-stance point back until the foot is inside its region at touchdown."""
+        xy = self._nominal_at(leg, s_mid)
+        for _ in range(40):
+            if self.track.offset(s_land, xy, self.nominal[leg]) <= 0.99 * self.r:
+                break
+            s_mid = s_land + 0.9 * (s_mid - s_land)
+            xy = self._nominal_at(leg, s_mid)
+            e = self.exit(leg, xy, s_mid)
+        return xy, e
+
+    def place_exit_rule(self, leg: int, s_land: float) -> tuple[np.ndarray, float]:
+        """Foothold passing under the nominal position halfway between touchdown and its own exit.
+
+        Fixed point of ``s_mid = (s_land + exit(s_mid)) / 2`` (a contraction with factor ~1/2),
+        where ``exit`` is where a foot put under the nominal position at ``s_mid`` leaves the region.
+        """
+        s_mid = s_land + self.r
+        e = self.exit(leg, self._nominal_at(leg, s_mid), s_mid)
+        for _ in range(40):
+            if not math.isfinite(e):
+                break
+            new_mid = 0.5 * (s_land + e)
+            if abs(new_mid - s_mid) < 1e-5:
+                s_mid = new_mid
+                break
+            s_mid = new_mid
+            e = self.exit(leg, self._nominal_at(leg, s_mid), s_mid)
+        e = self.exit(leg, self._nominal_at(leg, s_mid), s_mid)
+        return self._inside_at_landing(leg, s_land, s_mid, e)
+
+    def place_mid_rule(self, leg: int, s_land: float, s_next: float) -> tuple[np.ndarray, float]:
+        """Foothold passing under the nominal position halfway between touchdown and ``s_next``."""
+        s_mid = 0.5 * (s_land + s_next)
+        e = self.exit(leg, self._nominal_at(leg, s_mid), s_mid)
+        for _ in range(40):  # on curves the foot may leave the region before s_next: re-centre
+            if e >= s_next - 1e-6 or not math.isfinite(e):
+                break
+            new_mid = 0.5 * (s_land + e)
+            if abs(new_mid - s_mid) < 1e-5:
+                break
+            s_mid = new_mid
+            e = self.exit(leg, self._nominal_at(leg, s_mid), s_mid)
+        return self._inside_at_landing(leg, s_land, s_mid, e)
+
+    def on_terrain(self, leg: int, xy: np.ndarray, prev_z: float, s_land: float, s_next: float) -> np.ndarray:
+        """Foothold (3,) sphere centre: terrain height, moved off edges when the gait asks for it."""
+        if self.terrain is None:
+            return np.array([xy[0], xy[1], self.flat_z + self.fr])
+        if self.p.terrain_footholds:
+            nom = self.nominal[leg]
+            s_chk = [s_land] + ([s_next] if math.isfinite(s_next) else [])
+
+            def allowed(c: np.ndarray) -> np.ndarray:
+                ok = np.ones(len(c), bool)
+                for s in s_chk:
+                    sxy, syaw = self.track.pose(s)
+                    cc, sn = math.cos(syaw[0]), math.sin(syaw[0])
+                    dx, dy = c[:, 0] - sxy[0, 0], c[:, 1] - sxy[0, 1]
+                    ok &= np.hypot(cc * dx + sn * dy - nom[0], -sn * dx + cc * dy - nom[1]) <= self.r
+                return ok
+
+            ch = choose_foothold(self.terrain, xy, previous_z=prev_z - self.fr, foot_radius_m=self.fr,
+                                 max_step_m=float(self.profile.max_step_m), search_radius_m=0.6 * self.r,
+                                 allowed=allowed, fallback="desired")
+            return np.array([ch.xyz[0], ch.xyz[1], ch.xyz[2] + self.fr])
+        z = float(self.ground(xy)[0])
+        if not math.isfinite(z):
+            raise Unreachable(f"leg {LEG_NAMES[leg]}: terrain height unknown at ({xy[0]:.3f}, {xy[1]:.3f}) m")
+        return np.array([xy[0], xy[1], z + self.fr])
+
+    def apex(self, p0: np.ndarray, p1: np.ndarray) -> float:
+        top = max(p0[2], p1[2])
+        if self.terrain is not None:
+            u = np.linspace(0.0, 1.0, 21)[:, None]
+            z = self.ground(p0[:2] + (p1[:2] - p0[:2]) * u)
+            z = z[np.isfinite(z)]
+            if z.size:
+                top = max(top, float(z.max()) + self.fr)
+        return top + self.p.step_height_m
+
+    def add_step(self, leg: int, t_lift: float, p0: np.ndarray, p1: np.ndarray, s_lift: float, *,
+                 is_ref: bool = False, forced: bool = False, in_place: bool = False) -> _Step:
+        st = _Step(leg, t_lift, t_lift + self.tsw, p0.copy(), p1.copy(), self.apex(p0, p1), s_lift, is_ref,
+                   forced, in_place)
+        self.steps.append(st)
+        return st
+
+    # ---- phases ----
+    def run(self) -> dict[str, Any]:
+        st = self.state
+        feet = np.array(st.feet_world, dtype=np.float64)
+        land_t = np.full(4, -np.inf)
+        t = 0.0
+        standing = st.standing
+        gap = self.p.shift_time_s if self.static else 0.0
+
+        # Reference leg: on a standing start the candidate with the shortest interval (outside of the turn).
+        if standing:
+            d0 = float(self.s_of_t(self.tsw))
+            best = None
+            for c in CANDIDATE_LEGS:
+                _, e = self.place_exit_rule(c, d0)
+                if best is None or e < best[1] * (1 - _SWITCH_HYSTERESIS):
+                    best = (c, e)
+            ref = best[0]
+            next_s = np.full(4, np.inf)
+            interval = best[1] if math.isfinite(best[1]) else 2 * self.r + d0
+        else:
+            ref = st.reference_leg
+            next_s = np.array(st.next_step_m, dtype=np.float64)
+            interval = st.interval_m if math.isfinite(st.interval_m) else 2 * self.r
+
+        # ---- gait initiation: step in place to the staggered footholds of a steady cycle ----
+        if standing and self.track.length > 0:
+            d0 = float(self.s_of_t(self.tsw))
+            fr = _fractions(self.static, ref)
+            order = sorted((f, leg) for leg, f in fr.items() if f > 0)
+            groups: list[list[int]] = []
+            for f, leg in order:
+                if groups and not self.static and fr[groups[-1][0]] == f:
+                    groups[-1].append(leg)
+                else:
+                    groups.append([leg])
+            for group in groups:
+                moved = False
+                t_lift = t + gap
+                for leg in group:
+                    f = fr[leg]
+                    s_mid = f * interval - 0.5 * (interval - d0)
+                    xy = self.track.to_world(s_mid, self.nominal[leg])[0]
+                    p1 = self.on_terrain(leg, xy, feet[leg, 2], 0.0, f * interval)
+                    if np.linalg.norm(p1 - feet[leg]) < _AT_NOMINAL_M:
+                        continue
+                    self.add_step(leg, t_lift, feet[leg], p1, 0.0, in_place=True)
+                    feet[leg] = p1
+                    land_t[leg] = t_lift + self.tsw
+                    moved = True
+                if moved:
+                    t = t_lift + self.tsw
+            for leg, f in fr.items():
+                next_s[leg] = f * interval
+            next_s[ref] = 0.0
+        # Static gaits: time for the body shift before the first swing; trot: a short pause with
+        # four feet down after the in-place steps.
+        t_walk0 = t + gap if self.static else (t + 0.05 if self.steps else t)
+
+        # ---- walking: the paper's event loop in body progress s ----
+        exit_s = np.array([self.exit(leg, feet[leg, :2], 0.0) for leg in range(4)])
+        fr = _fractions(self.static, ref)
+        S = self.track.length
+        s_now = 0.0
+        guard = 0
+        max_steps = int(40 * (S / max(self.r, 1e-3) + 10))
+        while True:
+            guard += 1
+            if guard > max_steps:
+                raise InvalidInput("gait planning did not converge (too many steps); check the path and parameters")
+            eff = np.minimum(next_s, exit_s)
+            prio = [(eff[leg], 0 if leg == ref else (1 if leg in CANDIDATE_LEGS else 2), leg) for leg in range(4)]
+            s_l, _, leg = min(prio)
+            if not s_l < S - 1e-9:
+                break
+            s_l = max(s_l, s_now)
+            forced = bool(exit_s[leg] < next_s[leg] - 1e-4)
+            t_l = t_walk0 + self.t_of_s(s_l)
+            # Never lift a foot that is still in the air, nor (static gaits) while another leg swings;
+            # in a trot only the diagonal partner may swing at the same time.
+            blockers = [j for j in range(4) if j != leg and (self.static or j != _DIAGONAL[leg])]
+            t_free = max([land_t[leg]] + [land_t[j] + (gap * 0.5 if self.static else 0.0) for j in blockers])
+            if t_l < t_free:
+                t_l = t_free
+                s_l = float(self.s_of_t(t_l - t_walk0))
+                if not s_l < S - 1e-9:
+                    break
+            s_now = s_l
+            t_land = t_l + self.tsw
+            s_land = float(self.s_of_t(t_land - t_walk0))
+            is_ref = leg == ref
+            if not is_ref and leg in CANDIDATE_LEGS:
+                # Reference-leg switching: compare this leg's interval with the reference leg's next one.
+                _, e_c = self.place_exit_rule(leg, s_land)
+                d_c = e_c - s_l
+                s_r1 = max(eff[ref], s_l)
+                s_r1_land = float(self.s_of_t(self.t_of_s(s_r1) + self.tsw))
+                _, e_r = self.place_exit_rule(ref, s_r1_land)
+                d_r = e_r - s_r1
+                if math.isfinite(d_c) and d_c < d_r * (1 - _SWITCH_HYSTERESIS):
+                    ref = leg
+                    is_ref = True
+                    self.switches += 1
+                    fr = _fractions(self.static, ref)
+            if is_ref:
+                xy, e = self.place_exit_rule(leg, s_land)
+                d_ref = e - s_l
+                D = d_ref if math.isfinite(d_ref) else interval
+                for j, f in fr.items():
+                    if f > 0 and math.isfinite(exit_s[j]):
+                        D = min(D, (exit_s[j] - s_l) / f)
+                D = max(D, 1e-4)
+                if D < d_ref - 1e-6:
+                    xy, e = self.place_mid_rule(leg, s_land, s_l + D)
+                interval = D
+                next_s[leg] = s_l + D
+                for j, f in fr.items():
+                    if f == 0.0 and land_t[j] > t_l:
+                        continue  # the trot partner already lifted with (or just before) this step
+                    next_s[j] = s_l + f * D
+                s_next = s_l + D
+            else:
+                s_next = s_l + interval
+                xy, e = self.place_mid_rule(leg, s_land, s_next)
+                next_s[leg] = np.inf
+            p1 = self.on_terrain(leg, xy, feet[leg, 2], s_land, s_next)
+            self.add_step(leg, t_l, feet[leg], p1, s_l, is_ref=is_ref, forced=forced)
+            self.forced += int(forced)
+            feet[leg] = p1
+            land_t[leg] = t_land
+            exit_s[leg] = self.exit(leg, p1[:2], s_land)
+            if is_ref:
+                exit_s[leg] = max(exit_s[leg], next_s[leg])  # the reference leg steps on schedule
+            if not self.static:
+                # Trot: a diagonal pair always steps together, whichever of the two triggered it.
+                j = _DIAGONAL[leg]
+                if land_t[j] <= t_l:
+                    next_s[j] = s_l
+
+        t_walk1 = t_walk0 + self.t_walk
+        t = max(t_walk1, float(np.max(land_t)) if np.isfinite(land_t).any() else t_walk1)
+
+        # ---- end stance: feet back under the hips at the final pose ----
+        final_ref = ref
+        if self.end_stance:
+            eff = np.minimum(next_s, exit_s)
+            if self.static:
+                k0 = int(np.argmin(eff))
+                k = CRAWL_ORDER.index(k0)
+                seq = [[CRAWL_ORDER[(k + j) % 4]] for j in range(4)]
+            else:
+                first = int(np.argmin(eff))
+                seq = [[first, _DIAGONAL[first]], [leg for leg in range(4) if leg not in (first, _DIAGONAL[first])]]
+            for group in seq:
+                t_lift = t + gap
+                moved = False
+                for leg in group:
+                    xy = self.track.to_world(S, self.nominal[leg])[0]
+                    p1 = self.on_terrain(leg, xy, feet[leg, 2], S, math.inf)
+                    if np.linalg.norm(p1 - feet[leg]) < _AT_NOMINAL_M:
+                        continue
+                    self.add_step(leg, t_lift, feet[leg], p1, S, in_place=True)
+                    feet[leg] = p1
+                    moved = True
+                if moved:
+                    t = t_lift + self.tsw
+            t += gap  # re-centre the body
+            next_s[:] = np.inf
+            interval = float("nan")
+        else:
+            next_s = np.maximum(next_s - S, 0.0)
+        t_end = max(t, t_walk1)
+        return {"t_walk0": t_walk0, "t_walk1": t_walk1, "t_end": t_end, "feet": feet, "ref": final_ref,
+                "next_s": next_s, "interval": interval, "standing": bool(self.end_stance)}
+
+    # ---- sampling at the control rate ----
+    def gait_pose_at(self, t: np.ndarray, t_walk0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s = np.interp(t - t_walk0, self.t_grid, self.s_grid)  # clamps to [0, S] outside the walk
+        xy, yaw = self.track.pose(s)
+        return s, xy, yaw
+
+
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def _swing(p0: np.ndarray, p1: np.ndarray, apex: float, phi: np.ndarray, lift_fraction: float) -> np.ndarray:
+    """Swing positions (M, 3) at phases ``phi`` in [0, 1].
+
+    Horizontal: smoothstep between the footholds (after ``lift_fraction`` of vertical lift);
+    vertical: quintic Bezier with control heights (z0, z0, A, A, z1, z1), so the vertical
+    velocity is zero at lift-off and touchdown and the height at mid-swing is ``apex``.
+    """
+    a = lift_fraction
+    u = (phi - a) / max(1.0 - 2.0 * a, 1e-9)
+    h = _smoothstep(u)
+    out = np.empty((phi.size, 3))
+    out[:, :2] = p0[:2] + (p1[:2] - p0[:2]) * h[:, None]
+    z0, z1 = p0[2], p1[2]
+    A = (32.0 * apex - 6.0 * z0 - 6.0 * z1) / 20.0
+    ph = np.clip(phi, 0.0, 1.0)
+    q = 1.0 - ph
+    b01 = q**5 + 5 * ph * q**4
+    b23 = 10 * ph**2 * q**3 + 10 * ph**3 * q**2
+    b45 = 5 * ph**4 * q + ph**5
+    out[:, 2] = z0 * b01 + A * b23 + z1 * b45
+    return out
+
+
+def _project_into(poly_xy: np.ndarray, point: np.ndarray, inset: float) -> np.ndarray:
+    """Closest point to ``point`` inside the convex polygon ``poly_xy`` shrunk by ``inset``."""
+    from shapely.geometry import Point, Polygon
+    from shapely.ops import nearest_points
+
+    poly = Polygon(poly_xy).convex_hull
+    shrunk = poly.buffer(-inset, join_style="mitre")
+    if shrunk.is_empty or shrunk.area <= 0:
+        c = poly.representative_point() if not poly.is_empty else Point(point)
+        return np.array([c.x, c.y])
+    pt = Point(point[0], point[1])
+    if shrunk.contains(pt):
+        return np.asarray(point, dtype=np.float64).copy()
+    q = nearest_points(shrunk, pt)[0]
+    return np.array([q.x, q.y])
+
+
+def support_margin(feet_xy: np.ndarray, contacts: np.ndarray, com_xy: np.ndarray) -> np.ndarray:
+    """Signed distance of the centre of mass to the support polygon's edge (positive inside) [m].
+
+    Parameters
+    ----------
+    feet_xy : ndarray, shape (T, 4, 2)
+        Foot positions in the ground plane [m].
+    contacts : ndarray, shape (T, 4), bool
+        Feet in stance.
+    com_xy : ndarray, shape (T, 2)
+        Ground projection of the centre of mass [m].
+
+    Returns
+    -------
+    ndarray, shape (T,)
+        Margin [m]: for >= 3 feet down the distance inside the convex hull (negative outside),
+        for 2 feet minus the distance to the segment, for fewer ``-inf``.
+    """
+    feet_xy = np.asarray(feet_xy, dtype=np.float64)
+    contacts = np.asarray(contacts, dtype=bool)
+    com_xy = np.asarray(com_xy, dtype=np.float64)
+    T = feet_xy.shape[0]
+    out = np.full(T, -np.inf)
+    for k in range(T):
+        pts = feet_xy[k][contacts[k]]
+        c = com_xy[k]
+        if len(pts) >= 3:
+            # Convex hull in CCW order (<= 4 points: sort by angle around the centroid, drop non-convex).
+            cen = pts.mean(axis=0)
+            order = np.argsort(np.arctan2(pts[:, 1] - cen[1], pts[:, 0] - cen[0]))
+            hull = _hull(pts[order])
+            m = np.inf
+            inside = True
+            for i in range(len(hull)):
+                a, b = hull[i], hull[(i + 1) % len(hull)]
+                e = b - a
+                L = math.hypot(e[0], e[1])
+                if L < 1e-12:
+                    continue
+                cr = (e[0] * (c[1] - a[1]) - e[1] * (c[0] - a[0])) / L
+                inside &= cr >= 0
+                m = min(m, cr)
+            if inside:
+                out[k] = m
+            else:
+                out[k] = -min(_seg_dist(c, hull[i], hull[(i + 1) % len(hull)]) for i in range(len(hull)))
+        elif len(pts) == 2:
+            out[k] = -_seg_dist(c, pts[0], pts[1])
+    return out
+
+
+def _hull(pts: np.ndarray) -> np.ndarray:
+    """Convex hull (CCW) of a few points already sorted by angle (monotone chain for safety)."""
+    p = sorted(map(tuple, pts))
+    if len(p) <= 2:
+        return np.array(p)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for q in p:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
+            lower.pop()
+        lower.append(q)
+    upper: list = []
+    for q in reversed(p):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
+            upper.pop()
+        upper.append(q)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _seg_dist(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    e = b - a
+    L2 = float(e @ e)
+    u = 0.0 if L2 < 1e-18 else float(np.clip((c - a) @ e / L2, 0.0, 1.0))
+    return float(np.hypot(*(c - (a + u * e))))
+
+
+# ---------------------------------------------------------------------------------------------
+# Public API
+# ---------------------------------------------------------------------------------------------
+
+
+def _resolve(gait: str, *, speed_mps: float | None, step_height_m: float | None, swing_time_s: float | None,
+             reach_radius_m: float | None, stability_margin_m: float | None, accel_mps2: float | None,
+             control_hz: float) -> GaitPreset:
+    p = get_preset(gait)
+    changes = {k: v for k, v in {"speed_mps": speed_mps, "step_height_m": step_height_m,
+                                 "swing_time_s": swing_time_s, "reach_radius_m": reach_radius_m,
+                                 "stability_margin_m": stability_margin_m, "accel_mps2": accel_mps2}.items()
+               if v is not None}
+    for k, v in changes.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InvalidInput(f"{k} must be a finite number, got {v!r}")
+    for k in ("speed_mps", "swing_time_s", "reach_radius_m", "accel_mps2"):
+        if k in changes and changes[k] <= 0:
+            raise InvalidInput(f"{k} must be positive, got {changes[k]}")
+    for k in ("step_height_m", "stability_margin_m"):
+        if k in changes and changes[k] < 0:
+            raise InvalidInput(f"{k} must be >= 0, got {changes[k]}")
+    if isinstance(control_hz, bool) or not isinstance(control_hz, (int, float)) or not (control_hz >= 10.0):
+        raise InvalidInput(f"control_hz must be >= 10 Hz (the paper's servos take targets at 50 Hz), got {control_hz}")
+    if control_hz > 2000:
+        raise InvalidInput(f"control_hz {control_hz} is unreasonably high (max 2000 Hz)")
+    return p.with_(**changes)
+
+
+def _reach_radius(profile: Any, r_max: float, body_height: float, margin: float) -> float:
+    """Largest radius <= r_max whose whole disc around the nominal feet is IK-reachable."""
+    from quadnav.gait.kinematics import reachable
+
+    ang = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+    base = np.asarray(profile.stance_feet, dtype=np.float64).copy()
+    base[:, 2] = -body_height
+
+    def ok(r: float) -> bool:
+        pts = np.broadcast_to(base, (ang.size, 4, 3)).copy()
+        pts[:, :, 0] += (r + margin) * np.cos(ang)[:, None]
+        pts[:, :, 1] += (r + margin) * np.sin(ang)[:, None]
+        return bool(np.all(reachable(profile, pts)))
+
+    if not reachable(profile, base[None]).all():
+        raise Unreachable(f"the nominal stance at body height {body_height:.3f} m is outside the legs' workspace")
+    if ok(r_max):
+        return r_max
+    lo, hi = 0.0, r_max
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    if lo < 0.01:
+        raise Unreachable(f"the legs cannot reach even 1 cm around their nominal footholds at body height "
+                          f"{body_height:.3f} m")
+    return lo
+
+
+def _check_feasible(p: GaitPreset, r: float) -> None:
+    """Reject speed/swing pairs for which the gait cannot keep its feet down as it must."""
+    d_sw = p.speed_mps * p.swing_time_s
+    D = 2 * r + d_sw
+    if p.static:
+        # One quarter cycle must hold a swing plus a four-feet-down window of shift_time_s / 2 for
+        # the body shift to the next support triangle: v (T_sw + w) <= (2 r + v T_sw) / 4.
+        w = 0.5 * p.shift_time_s
+        v_max = r / (2.0 * (0.75 * p.swing_time_s + w))
+        if p.speed_mps > v_max * (1 + 1e-9):
+            raise InvalidInput(
+                f"a statically stable {p.name} at {p.speed_mps} m/s with {p.swing_time_s} s swings, a "
+                f"{r * 100:.1f} cm reach and {w:.3f} s body-shift windows cannot keep three feet down with the "
+                f"body shifted in time; use speed_mps <= {v_max:.3f}, shorter swings or a shorter shift_time_s"
+            )
+    elif d_sw >= D / 2:
+        v_max = 2 * r / p.swing_time_s
+        raise InvalidInput(
+            f"a trot at {p.speed_mps} m/s with {p.swing_time_s} s swings and a {r * 100:.1f} cm reach would lift "
+            f"both diagonal pairs at once; use speed_mps < {v_max:.3f} or shorter swings"
+        )
+
+
+def _check_state(state: GaitState | None, profile: Any, x: float, y: float, yaw: float, body_height: float,
+                 terrain: Terrain | None) -> GaitState:
+    if state is None:
+        gz = 0.0
+        if terrain is not None:
+            z = terrain.height(np.array([[x, y]]))[0]
+            gz = float(z) if math.isfinite(z) else 0.0
+        st = GaitState.standing_at(profile, x=x, y=y, yaw=yaw, ground_z=gz, body_height_m=body_height)
+        if terrain is not None:
+            f = np.array(st.feet_world)
+            z = terrain.height(f[:, :2])
+            f[:, 2] = np.where(np.isfinite(z), z, gz) + profile.foot_radius_m
+            st = GaitState(f, st.body_pose, st.gait_pose)
+        return st
+    if not isinstance(state, GaitState):
+        raise InvalidInput(f"initial_state must be a GaitState, got {type(state).__name__}")
+    dxy = math.hypot(state.gait_pose[0] - x, state.gait_pose[1] - y)
+    dyaw = abs((state.gait_pose[2] - yaw + math.pi) % (2 * math.pi) - math.pi)
+    if dxy > 0.10 or dyaw > math.radians(30):
+        raise InvalidInput(
+            f"the path starts {dxy * 100:.1f} cm and {math.degrees(dyaw):.0f} deg away from the robot's gait pose "
+            f"({state.gait_pose[0]:.3f}, {state.gait_pose[1]:.3f}, {math.degrees(state.gait_pose[2]):.0f} deg); "
+            "start the path at the robot (and turn on the spot first for a large heading change)"
+        )
+    return state
+
+
+def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: float, terrain: Terrain | None,
+          initial_state: GaitState | None, end_stance: bool, body_height_m: float | None,
+          spot_turn: bool) -> PlannedGait:
+    from quadnav.gait.kinematics import body_ik, feet_world_to_body
+
+    h = profile.body_height_m if body_height_m is None else float(body_height_m)
+    if not (math.isfinite(h) and h > 0):
+        raise InvalidInput(f"body_height_m must be positive, got {body_height_m}")
+    r = _reach_radius(profile, p.reach_radius_m, h, margin=0.01)
+    p = p.with_(reach_radius_m=r)
+    _check_feasible(p, r)
+    xy0, yaw0 = track.pose(0.0)
+    state = _check_state(initial_state, profile, float(xy0[0, 0]), float(xy0[0, 1]), float(yaw0[0]), h, terrain)
+    fr = float(profile.foot_radius_m)
+    flat_z = float(np.mean(state.feet_world[:, 2]) - fr)
+    pl = _Planner(track, profile, p, control_hz=control_hz, terrain=terrain, state=state, end_stance=end_stance,
+                  body_height=h, flat_z=flat_z, spot_turn=spot_turn)
+    res = pl.run()
+    t_walk0, t_end = res["t_walk0"], res["t_end"]
+
+    n = int(math.ceil(t_end * control_hz - 1e-9)) + 1
+    t = np.arange(n) / control_hz
+    s, gxy, gyaw = pl.gait_pose_at(t, t_walk0)
+
+    # Feet and contacts.
+    feet = np.broadcast_to(state.feet_world, (n, 4, 3)).copy()
+    contacts = np.ones((n, 4), bool)
+    support_z = feet[:, :, 2].copy()  # per-leg height used for body height / pitch
+    steps = sorted(pl.steps, key=lambda st: (st.t_lift, st.leg))
+    for leg in range(4):
+        ls = [st for st in steps if st.leg == leg]
+        if not ls:
+            continue
+        lifts = np.array([st.t_lift for st in ls])
+        idx = np.searchsorted(lifts, t, side="right") - 1
+        for k, st in enumerate(ls):
+            after = idx == k
+            swing = after & (t < st.t_land)
+            stance = after & ~swing
+            feet[stance, leg] = st.p1
+            support_z[stance, leg] = st.p1[2]
+            if np.any(swing):
+                phi = (t[swing] - st.t_lift) / (st.t_land - st.t_lift)
+                feet[swing, leg] = _swing(st.p0, st.p1, st.apex, phi, p.swing_lift_fraction)
+                contacts[swing, leg] = False
+                support_z[swing, leg] = st.p0[2] + (st.p1[2] - st.p0[2]) * _smoothstep(phi)
+
+    # Body height and pitch from the feet (terrain), yaw from the curve.
+    ground = support_z - fr
+    z = ground.mean(axis=1) + fr + h
+    nominal = np.asarray(profile.stance_feet, dtype=np.float64)
+    dx = float(nominal[[FR, FL], 0].mean() - nominal[[RR, RL], 0].mean())
+    dz = ground[:, [FR, FL]].mean(axis=1) - ground[:, [RR, RL]].mean(axis=1)
+    pitch = np.clip(-np.arctan2(dz, dx), -math.radians(30), math.radians(30))
+    if terrain is None and np.allclose(ground, ground[0, 0]):
+        pitch[:] = 0.0
+
+    # Body shift (static gaits) / blend of the initial state's offset.
+    com_local = np.asarray(getattr(profile, "com_xyz", np.zeros(3)), dtype=np.float64)[:2]
+    c, sn = np.cos(gyaw), np.sin(gyaw)
+    com_base = gxy + np.stack([c * com_local[0] - sn * com_local[1], sn * com_local[0] + c * com_local[1]], -1)
+    d0 = np.asarray(state.body_pose[:2]) - np.asarray(state.gait_pose[:2])
+    dyaw0 = float((state.body_pose[5] - state.gait_pose[2] + math.pi) % (2 * math.pi) - math.pi)
+    knots_t = [0.0]
+    knots_d = [d0]
+    if p.static:
+        inset = p.stability_margin_m + 0.004
+        for st in steps:
+            for tk in (st.t_lift, st.t_land):
+                k = min(int(round(tk * control_hz)), n - 1)
+                # Feet at that instant: the swing leg is excluded; others are in stance (static gait).
+                sup = [j for j in range(4) if j != st.leg]
+                fxy = _feet_at(steps, state.feet_world, sup, tk)
+                cb = _interp_rows(t, com_base, tk)
+                knots_t.append(tk)
+                knots_d.append(_project_into(fxy, cb, inset) - cb)
+        if end_stance:
+            knots_t.append(t_end)
+            knots_d.append(np.zeros(2))
+    else:
+        knots_t.append(min(max(p.shift_time_s, 0.2), t_end))
+        knots_d.append(np.zeros(2))
+    kt = np.array(knots_t)
+    kd = np.array(knots_d)
+    order = np.argsort(kt, kind="stable")
+    kt, kd = kt[order], kd[order]
+    shift = np.stack([np.interp(t, kt, kd[:, 0]), np.interp(t, kt, kd[:, 1])], -1)
+    yaw_off = dyaw0 * np.clip(1.0 - t / max(p.shift_time_s, 0.2), 0.0, 1.0)
+    roll = np.zeros(n)
+    if initial_state is not None:
+        # Blend the previous plan's roll/pitch/z into this one over the first ticks (continuity).
+        w = np.clip(1.0 - t / max(p.shift_time_s, 0.2), 0.0, 1.0)
+        roll = state.body_pose[3] * w
+    body = np.empty((n, 6))
+    body[:, :2] = gxy + shift
+    body[:, 2] = z
+    body[:, 3] = roll
+    body[:, 4] = pitch
+    body[:, 5] = gyaw + yaw_off
+
+    feet_body = feet_world_to_body(feet, body)
+    try:
+        q = body_ik(profile, feet, body)
+    except Unreachable as exc:
+        raise Unreachable(f"{gait} plan needs an unreachable foot target (samples at {control_hz:g} Hz): "
+                          f"{exc}") from None
+
+    ref0 = _initial_ref(steps, state.reference_leg) if state.standing else state.reference_leg
+    ref_t = _reference_timeline(steps, t, ref0)
+    footholds = np.array([[st.t_land, st.leg, *st.p1] for st in steps], dtype=np.float64).reshape(-1, 5)
+    final = GaitState(
+        feet_world=res["feet"], body_pose=body[-1], gait_pose=np.array([gxy[-1, 0], gxy[-1, 1], gyaw[-1]]),
+        reference_leg=res["ref"], next_step_m=res["next_s"], interval_m=res["interval"],
+        standing=res["standing"], t_s=float(t[-1]))
+    meta = {
+        "steps": np.array([[st.t_lift, st.t_land, st.leg, st.s_lift, st.is_ref, st.forced, st.in_place]
+                           for st in steps], dtype=np.float64).reshape(-1, 7),
+        "reach_radius_m": r,
+        "forced_steps": pl.forced,
+        "reference_switches": pl.switches,
+        "walked_m": float(s[-1]),
+        "path_length_m": track.length,
+        "phase_times": (t_walk0, res["t_walk1"], t_end),
+        "gait_xy": gxy,
+        "gait_yaw": gyaw,
+        "body_shift": shift,
+        "params": {k: getattr(p, k) for k in ("speed_mps", "step_height_m", "swing_time_s", "reach_radius_m",
+                                               "stability_margin_m", "accel_mps2", "swing_lift_fraction")}
+        | {"body_height_m": h, "control_hz": control_hz, "static": p.static, "spot_turn": spot_turn},
+    }
+    return PlannedGait(t=t, body_pose=body, feet_world=feet, feet_body=feet_body, contacts=contacts,
+                       reference_leg=ref_t, joint_targets=q, gait=gait, footholds=footholds, state=final, meta=meta)
+
+
+def _interp_rows(t: np.ndarray, a: np.ndarray, tk: float) -> np.ndarray:
+    return np.array([np.interp(tk, t, a[:, 0]), np.interp(tk, t, a[:, 1])])
+
+
+def _feet_at(steps: list[_Step], initial: np.ndarray, legs: list[int], tk: float) -> np.ndarray:
+    """xy of the stance feet ``legs`` at time ``tk`` (last touchdown at or before it)."""
+    out = []
+    for leg in legs:
+        pos = np.asarray(initial[leg, :2], dtype=np.float64)
+        for st in steps:
+            if st.leg == leg and st.t_lift <= tk + 1e-9:
+                pos = st.p1[:2] if st.t_land <= tk + 1e-9 else st.p0[:2]
+        out.append(pos)
+    return np.array(out)
+
+
+def _initial_ref(steps: list[_Step], fallback: int) -> int:
+    for st in steps:
+        if st.is_ref:
+            return st.leg
+    return fallback
+
+
+def _reference_timeline(steps: list[_Step], t: np.ndarray, ref0: int) -> np.ndarray:
+    ref = np.full(t.shape, ref0, dtype=np.int64)
+    for st in steps:
+        if st.is_ref:
+            ref[t >= st.t_lift] = st.leg
+    return ref
+
+
+def plan_gait_with_state(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: float | None = None,
+                         control_hz: float = 50.0, step_height_m: float | None = None,
+                         swing_time_s: float | None = None, reach_radius_m: float | None = None,
+                         terrain: HeightMap | Any | None = None, initial_state: GaitState | None = None,
+                         stop_distance_m: float | None = None, end_stance: bool = True,
+                         body_height_m: float | None = None, stability_margin_m: float | None = None,
+                         accel_mps2: float | None = None) -> tuple[PlannedGait, GaitState]:
+    """Plan a gait along ``path`` and return it with the state at its end.
+
+    Same parameters as :func:`plan_gait`; returns ``(plan, final_state)``.
+    """
+    if not isinstance(path, BezierPath):
+        raise InvalidInput(f"path must be a BezierPath, got {type(path).__name__}")
+    if gait not in GAIT_NAMES:
+        get_preset(gait)  # raises with the list of names
+    p = _resolve(gait, speed_mps=speed_mps, step_height_m=step_height_m, swing_time_s=swing_time_s,
+                 reach_radius_m=reach_radius_m, stability_margin_m=stability_margin_m, accel_mps2=accel_mps2,
+                 control_hz=control_hz)
+    ter = as_terrain(terrain, frame=path.frame)
+    track = _path_track(path, np.asarray(profile.stance_feet, dtype=np.float64)[:, :2])
+    if stop_distance_m is not None:
+        if isinstance(stop_distance_m, bool) or not isinstance(stop_distance_m, (int, float)) \
+                or not math.isfinite(stop_distance_m) or stop_distance_m <= 0:
+            raise InvalidInput(f"stop_distance_m must be a positive number, got {stop_distance_m!r}")
+        track.length = min(track.length, float(stop_distance_m))
+    plan = _plan(track, profile, p, gait=gait, control_hz=float(control_hz), terrain=ter,
+                 initial_state=initial_state, end_stance=bool(end_stance), body_height_m=body_height_m,
+                 spot_turn=False)
+    return plan, plan.state
+
+
+def plan_gait(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: float | None = None,
+              control_hz: float = 50.0, step_height_m: float | None = None, swing_time_s: float | None = None,
+              reach_radius_m: float | None = None, terrain: HeightMap | Any | None = None,
+              initial_state: GaitState | None = None, stop_distance_m: float | None = None,
+              end_stance: bool = True, body_height_m: float | None = None,
+              stability_margin_m: float | None = None, accel_mps2: float | None = None) -> PlannedGait:
+    """Procedural gait along a Bezier path (paper 4.6), sampled at the control rate.
+
+    Parameters
+    ----------
+    path : BezierPath
+        The curve to follow, in the path frame (``path.frame``); the robot starts at its first point.
+    profile : RobotProfile
+        Robot geometry (``quadnav.robots.load_robot``).
+    gait : {"trot", "crawl", "rough"}
+        Gait; ``None`` parameters below take this gait's preset (:mod:`quadnav.gait.presets`).
+    speed_mps : float, optional
+        Body speed on straight stretches (the maximum foot speed relative to the body on curves) [m/s].
+    control_hz : float
+        Sampling rate of the plan (servo update rate) [Hz].
+    step_height_m, swing_time_s, reach_radius_m : float, optional
+        Swing lift [m], swing duration [s], radius of the legs' reachable regions [m] (reduced
+        automatically to what the IK can reach).
+    terrain : HeightMap or callable, optional
+        Ground height in the path frame: a height map (``elevation`` layer) or
+        ``height(xy (N, 2)) -> (N,)`` [m]. Feet land on it; with the rough gait's preset they are
+        moved off edges; body height and pitch follow the feet. Without it the floor is flat at
+        the initial feet's height (z = 0 for a standing start).
+    initial_state : GaitState, optional
+        Where the previous plan ended (chaining); default: standing at the path start.
+    stop_distance_m : float, optional
+        Walk only this far along the curve [m].
+    end_stance : bool
+        Bring all feet back to their nominal footholds at the end (otherwise the cycle stays
+        open for the next plan).
+    body_height_m : float, optional
+        Body origin above the foot sphere centres [m] (default: the profile's stance).
+    stability_margin_m, accel_mps2 : float, optional
+        Static gaits' support margin [m]; start/stop acceleration [m/s^2].
+
+    Returns
+    -------
+    PlannedGait
+        A :class:`~quadnav.types.GaitPlan` (times, body poses, feet in the path and body frames,
+        contacts, reference leg, joint targets from :func:`quadnav.gait.kinematics.body_ik`, and
+        ``footholds`` (F, 5): touchdown time [s], leg, x, y, z [m] of each step, z being the
+        foot-sphere centre like ``feet_world``) with ``.state`` (see :func:`final_state`) and ``.meta``.
+
+    Raises
+    ------
+    InvalidInput
+        Unknown gait, a path with a cusp or of zero length, bad numbers, infeasible speed/swing
+        combination, an initial state far from the path start.
+    Unreachable
+        A foot target the legs cannot reach, or no safe foothold on the terrain.
+    """
+    return plan_gait_with_state(path, profile, gait=gait, speed_mps=speed_mps, control_hz=control_hz,
+                                step_height_m=step_height_m, swing_time_s=swing_time_s,
+                                reach_radius_m=reach_radius_m, terrain=terrain, initial_state=initial_state,
+                                stop_distance_m=stop_distance_m, end_stance=end_stance,
+                                body_height_m=body_height_m, stability_margin_m=stability_margin_m,
+                                accel_mps2=accel_mps2)[0]
+
+
+def plan_spot_turn(angle_rad: float, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
+                   control_hz: float = 50.0, step_height_m: float | None = None, swing_time_s: float | None = None,
+                   reach_radius_m: float | None = None, terrain: HeightMap | Any | None = None,
+                   initial_state: GaitState | None = None, end_stance: bool = True,
+                   body_height_m: float | None = None, stability_margin_m: float | None = None,
+                   accel_mps2: float | None = None, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
+                   frame: str = "body") -> PlannedGait:
+    """Turn on the spot by ``angle_rad`` (positive = counter-clockwise/left) with the same machinery.
+
+    The body stays at its position and only yaws; the progress variable is the arc the nominal
+    feet travel, so ``speed_mps`` is the feet's speed relative to the body. The start pose is
+    ``initial_state.gait_pose`` if given, else (``x``, ``y``, ``yaw``). Other parameters as in
+    :func:`plan_gait`.
+    """
+    if isinstance(angle_rad, bool) or not isinstance(angle_rad, (int, float)) or not math.isfinite(angle_rad):
+        raise InvalidInput(f"angle_rad must be a finite number, got {angle_rad!r}")
+    if abs(angle_rad) < math.radians(0.5):
+        raise InvalidInput(f"the spot turn angle {math.degrees(angle_rad):.2f} deg is too small to step for")
+    get_preset(gait)
+    p = _resolve(gait, speed_mps=speed_mps, step_height_m=step_height_m, swing_time_s=swing_time_s,
+                 reach_radius_m=reach_radius_m, stability_margin_m=stability_margin_m, accel_mps2=accel_mps2,
+                 control_hz=control_hz)
+    if initial_state is not None:
+        if not isinstance(initial_state, GaitState):
+            raise InvalidInput(f"initial_state must be a GaitState, got {type(initial_state).__name__}")
+        x, y, yaw = (float(v) for v in initial_state.gait_pose)
+    rho = float(np.max(np.hypot(*np.asarray(profile.stance_feet, dtype=np.float64)[:, :2].T)))
+    track = _turn_track(float(angle_rad), x, y, yaw, rho)
+    ter = as_terrain(terrain, frame=frame)
+    return _plan(track, profile, p, gait=gait, control_hz=float(control_hz), terrain=ter,
+                 initial_state=initial_state, end_stance=bool(end_stance), body_height_m=body_height_m,
+                 spot_turn=True)
+
+
+def final_state(plan: GaitPlan) -> GaitState:
+    """The :class:`GaitState` at the end of a plan, to pass as the next plan's ``initial_state``.
+
+    Exact for plans made by this module (:class:`PlannedGait`); for a plain
+    :class:`~quadnav.types.GaitPlan` (e.g. loaded from a file without state) it is rebuilt from the
+    last sample: feet, body pose, reference leg, no scheduled steps (the next plan re-derives the
+    cycle from the feet's reachable regions).
+    """
+    st = getattr(plan, "state", None)
+    if isinstance(st, GaitState):
+        return st
+    if not isinstance(plan, GaitPlan) or len(plan.t) == 0:
+        raise InvalidInput("final_state needs a non-empty GaitPlan")
+    if not np.all(plan.contacts[-1]):
+        raise InvalidInput("the plan ends with a foot in the air; it cannot be continued")
+    bp = np.asarray(plan.body_pose[-1], dtype=np.float64)
+    return GaitState(plan.feet_world[-1], bp, np.array([bp[0], bp[1], bp[5]]), int(plan.reference_leg[-1]),
+                     standing=False)
+
+
+def gait_summary(plan: GaitPlan, profile: Any | None = None) -> dict[str, Any]:
+    """Figures of a plan: duration, steps per leg, mean speed, min support margin, peak joint speed."""
+    t = plan.t
+    steps = np.zeros(4, int)
+    if plan.footholds is not None and len(plan.footholds):
+        for leg in range(4):
+            steps[leg] = int(np.sum(plan.footholds[:, 1] == leg))
+    xy = plan.body_pose[:, :2]
+    dist = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(t) > 1 else 0.0
+    meta = getattr(plan, "meta", {}) or {}
+    walked = float(meta.get("walked_m", dist))
+    dur = plan.duration_s
+    com_local = np.zeros(2) if profile is None else np.asarray(profile.com_xyz, dtype=np.float64)[:2]
+    c, s = np.cos(plan.body_pose[:, 5]), np.sin(plan.body_pose[:, 5])
+    com = xy + np.stack([c * com_local[0] - s * com_local[1], s * com_local[0] + c * com_local[1]], -1)
+    margin = support_margin(plan.feet_world[:, :, :2], plan.contacts, com)
+    qd = np.abs(np.diff(plan.joint_targets, axis=0)) / np.maximum(np.diff(t), 1e-9)[:, None, None] \
+        if len(t) > 1 else np.zeros((1, 4, 3))
+    walk_t = meta.get("phase_times", (0.0, dur, dur))
+    walk_dur = max(walk_t[1] - walk_t[0], 1e-9)
+    return {
+        "gait": plan.gait,
+        "duration_s": dur,
+        "samples": int(len(t)),
+        "steps_per_leg": {LEG_NAMES[i]: int(steps[i]) for i in range(4)},
+        "walked_m": walked,
+        "mean_speed_mps": walked / dur if dur > 0 else 0.0,
+        "walking_speed_mps": walked / walk_dur,
+        "min_support_margin_m": float(np.min(margin)) if len(margin) else float("nan"),
+        "min_feet_down": int(plan.contacts.sum(axis=1).min()) if len(t) else 0,
+        "peak_joint_speed_rad_s": float(qd.max()) if qd.size else 0.0,
+        "reference_switches": int(meta.get("reference_switches", 0)),
+        "forced_steps": int(meta.get("forced_steps", 0)),
+        "reach_radius_m": float(meta.get("reach_radius_m", float("nan"))),
+    }
+
+
+def save_plan(plan: GaitPlan, path: str | Path) -> Path:
+    """Save a plan as ``.npz`` (arrays plus a JSON ``__header__``); :func:`load_plan` reads it back."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {"t": plan.t, "body_pose": plan.body_pose, "feet_world": plan.feet_world, "feet_body": plan.feet_body,
+              "contacts": plan.contacts, "reference_leg": plan.reference_leg, "joint_targets": plan.joint_targets,
+              "footholds": plan.footholds if plan.footholds is not None else np.zeros((0, 5))}
+    header: dict[str, Any] = {"format": "quadnav.gaitplan", "version": 1, "gait": plan.gait,
+                              "legs": list(LEG_NAMES), "frame": "path", "units": "m, s, rad"}
+    st = getattr(plan, "state", None)
+    if isinstance(st, GaitState):
+        header["state"] = {"feet_world": st.feet_world.tolist(), "body_pose": st.body_pose.tolist(),
+                           "gait_pose": st.gait_pose.tolist(), "reference_leg": st.reference_leg,
+                           "next_step_m": [x if math.isfinite(x) else None for x in st.next_step_m.tolist()],
+                           "interval_m": st.interval_m if math.isfinite(st.interval_m) else None,
+                           "standing": st.standing, "t_s": st.t_s}
+    meta = getattr(plan, "meta", None) or {}
+    if "steps" in meta:
+        arrays["steps"] = meta["steps"]
+    header["summary"] = {k: v for k, v in meta.items() if isinstance(v, (int, float, str, bool))}
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, __header__=np.array(json.dumps(header)), **arrays)
+    return path
+
+
+def load_plan(path: str | Path) -> PlannedGait:
+    """Load a plan written by :func:`save_plan`."""
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidInput(f"{path}: no such gait file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(str(z["__header__"]))
+            arrays = {k: z[k] for k in z.files if k != "__header__"}
+    except (KeyError, ValueError, OSError) as exc:
+        raise InvalidInput(f"{path}: not a quadnav gait file ({exc})") from None
+    if header.get("format") != "quadnav.gaitplan":
+        raise InvalidInput(f"{path}: not a quadnav gait file")
+    state = None
+    if "state" in header:
+        s = header["state"]
+        state = GaitState(np.array(s["feet_world"]), np.array(s["body_pose"]), np.array(s["gait_pose"]),
+                          s["reference_leg"], np.array([np.inf if x is None else x for x in s["next_step_m"]]),
+                          float("nan") if s["interval_m"] is None else s["interval_m"], s["standing"], s["t_s"])
+    meta = dict(header.get("summary", {}))
+    if "steps" in arrays:
+        meta["steps"] = arrays["steps"]
+    return PlannedGait(t=arrays["t"], body_pose=arrays["body_pose"], feet_world=arrays["feet_world"],
+                       feet_body=arrays["feet_body"], contacts=arrays["contacts"].astype(bool),
+                       reference_leg=arrays["reference_leg"], joint_targets=arrays["joint_targets"],
+                       gait=header.get("gait", "trot"), footholds=arrays["footholds"], state=state, meta=meta)

@@ -1,0 +1,199 @@
+"""Terrain models for the gait: ground height lookup and foothold placement on a height map.
+
+The gait works in the path frame (the frame of the :class:`~quadnav.types.BezierPath`). A terrain
+is either a :class:`~quadnav.types.HeightMap` in that frame (its ``elevation`` layer, metres above
+the path frame's z = 0, NaN unknown) or any callable ``height(xy (N, 2)) -> (N,)`` [m].
+
+Foothold placement (paper 4.6, rough-terrain gait): a desired foothold is moved to the nearest
+*safe* spot within a search radius. A spot is safe when the terrain under the foot disc, widened
+by ``edge_margin_m``, is known and flat to within ``flat_tolerance_m`` (so the foot is never put on
+a step edge or a riser), and when it is no higher or lower than ``max_step_m`` from the leg's
+previous foothold (the highest step the robot may climb).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from quadnav.errors import InvalidInput, Unreachable
+from quadnav.types import HeightMap
+
+__all__ = ["Terrain", "as_terrain", "FootholdChoice", "choose_foothold", "flat_terrain"]
+
+HeightFn = Callable[[np.ndarray], np.ndarray]
+
+
+class Terrain:
+    """Ground height as a function of path-frame xy.
+
+    Parameters
+    ----------
+    height_fn : callable
+        ``height(xy)`` with ``xy`` of shape (N, 2) [m] returning (N,) heights [m] (NaN unknown).
+    name : str
+        For messages.
+    """
+
+    def __init__(self, height_fn: HeightFn, name: str = "terrain") -> None:
+        self._fn = height_fn
+        self.name = name
+
+    def height(self, xy: np.ndarray) -> np.ndarray:
+        """Heights (N,) [m] at path-frame points ``xy`` (N, 2); NaN where unknown."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        z = np.asarray(self._fn(xy), dtype=np.float64).reshape(-1)
+        if z.shape[0] != xy.shape[0]:
+            raise InvalidInput(f"{self.name}: height() returned {z.shape[0]} values for {xy.shape[0]} points")
+        return z
+
+    def local_range(self, xy: np.ndarray, radius_m: float, n_ring: int = 12) -> np.ndarray:
+        """Height range max-min [m] over a disc of ``radius_m`` around each point (N, 2), shape (N,).
+
+        Sampled at the centre and on two rings (half and full radius); NaN if any sample is unknown.
+        """
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        ang = np.linspace(0.0, 2 * np.pi, n_ring, endpoint=False)
+        ring = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        offs = np.concatenate([[[0.0, 0.0]], 0.5 * radius_m * ring, radius_m * ring])  # (K, 2)
+        pts = (xy[:, None, :] + offs[None]).reshape(-1, 2)
+        z = self.height(pts).reshape(xy.shape[0], -1)
+        return z.max(axis=1) - z.min(axis=1)  # NaN propagates
+
+
+def flat_terrain(z0: float = 0.0) -> Terrain:
+    """A flat floor at height ``z0`` [m]."""
+    return Terrain(lambda xy: np.full(len(xy), z0), name="flat floor")
+
+
+def _heightmap_fn(hm: HeightMap) -> HeightFn:
+    elev = np.asarray(hm["elevation"], dtype=np.float64)
+    ox, oy = hm.origin
+    res = hm.resolution
+    nx, ny = elev.shape
+
+    def fn(xy: np.ndarray) -> np.ndarray:
+        # Fractional cell coordinates of the points relative to cell centres (row <-> x, col <-> y).
+        fi = (xy[:, 0] - ox) / res - 0.5
+        fj = (xy[:, 1] - oy) / res - 0.5
+        inside = (fi > -0.5) & (fi < nx - 0.5) & (fj > -0.5) & (fj < ny - 0.5)
+        coords = np.stack([np.clip(fi, 0, nx - 1), np.clip(fj, 0, ny - 1)])
+        z = ndimage.map_coordinates(elev, coords, order=1, mode="nearest")
+        # Bilinear blends NaN in from any unknown neighbour; fall back to the cell itself there,
+        # so a known cell next to an unknown one still has a height (steps stay sharp too).
+        bad = ~np.isfinite(z)
+        if np.any(bad):
+            z[bad] = ndimage.map_coordinates(elev, coords[:, bad], order=0, mode="nearest")
+        z[~inside] = np.nan
+        return z
+
+    return fn
+
+
+def as_terrain(terrain: HeightMap | HeightFn | Terrain | None, *, frame: str | None = None) -> Terrain | None:
+    """Wrap a height map or a height function as a :class:`Terrain` (None stays None).
+
+    Raises
+    ------
+    InvalidInput
+        A height map without an ``elevation`` layer, in another frame than ``frame``, or an
+        object that is neither.
+    """
+    if terrain is None or isinstance(terrain, Terrain):
+        return terrain
+    if isinstance(terrain, HeightMap):
+        if "elevation" not in terrain:
+            raise InvalidInput(f"terrain height map has no 'elevation' layer; it has {sorted(terrain.layers)}")
+        if frame is not None and terrain.frame != frame:
+            raise InvalidInput(f"terrain height map is in frame {terrain.frame!r} but the path is in {frame!r}")
+        return Terrain(_heightmap_fn(terrain), name="height map")
+    if callable(terrain):
+        return Terrain(terrain, name="terrain function")
+    raise InvalidInput(f"terrain must be a HeightMap or a callable height(xy) -> z, got {type(terrain).__name__}")
+
+
+@dataclass(frozen=True)
+class FootholdChoice:
+    """Result of :func:`choose_foothold`.
+
+    Attributes
+    ----------
+    xyz : ndarray, shape (3,)
+        Foothold: xy [m] and the *ground* height z [m] under it (add the foot radius for the sphere centre).
+    moved_m : float
+        Distance from the desired xy [m].
+    flat : bool
+        Whether the spot met the flatness test (False only for ``fallback="desired"``).
+    """
+
+    xyz: np.ndarray
+    moved_m: float
+    flat: bool
+
+
+def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: float | None = None,
+                    foot_radius_m: float = 0.012, edge_margin_m: float = 0.02, flat_tolerance_m: float = 0.015,
+                    max_step_m: float = 0.08, search_radius_m: float = 0.04, search_step_m: float = 0.005,
+                    allowed: Callable[[np.ndarray], np.ndarray] | None = None,
+                    fallback: str = "error") -> FootholdChoice:
+    """Nearest safe foothold to ``desired_xy`` on the terrain.
+
+    Parameters
+    ----------
+    terrain : Terrain
+    desired_xy : ndarray, shape (2,)
+        Desired foothold in the path frame [m].
+    previous_z : float, optional
+        Ground height of the leg's previous foothold [m]; candidates more than ``max_step_m``
+        above or below it are rejected.
+    foot_radius_m, edge_margin_m : float
+        The flatness test covers a disc of ``foot_radius_m + edge_margin_m`` [m].
+    flat_tolerance_m : float
+        Largest height range within that disc for a spot to count as flat [m].
+    max_step_m : float
+        Highest step up or down between consecutive footholds of a leg [m].
+    search_radius_m, search_step_m : float
+        Candidates lie on a square grid of ``search_step_m`` within ``search_radius_m`` [m].
+    allowed : callable, optional
+        ``allowed(xy (K, 2)) -> (K,) bool``: extra constraint (the leg's reachable region).
+    fallback : {"error", "desired"}
+        What to do when no candidate is safe: raise :class:`Unreachable`, or return the desired
+        spot (if its height is known) with ``flat=False``.
+
+    Returns
+    -------
+    FootholdChoice
+    """
+    d = np.asarray(desired_xy, dtype=np.float64).reshape(2)
+    n = int(np.floor(search_radius_m / search_step_m))
+    g = np.arange(-n, n + 1) * search_step_m
+    gx, gy = np.meshgrid(g, g, indexing="ij")
+    offs = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    dist = np.hypot(offs[:, 0], offs[:, 1])
+    keep = dist <= search_radius_m + 1e-12
+    offs, dist = offs[keep], dist[keep]
+    order = np.argsort(dist, kind="stable")
+    offs, dist = offs[order], dist[order]
+    cand = d + offs
+    z = terrain.height(cand)
+    ok = np.isfinite(z)
+    rng = terrain.local_range(cand, foot_radius_m + edge_margin_m)
+    ok &= np.isfinite(rng) & (rng <= flat_tolerance_m)
+    if previous_z is not None and np.isfinite(previous_z):
+        ok &= np.abs(z - previous_z) <= max_step_m
+    if allowed is not None:
+        ok &= np.asarray(allowed(cand), dtype=bool)
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        k = int(idx[0])
+        return FootholdChoice(np.array([cand[k, 0], cand[k, 1], z[k]]), float(dist[k]), True)
+    if fallback == "desired" and np.isfinite(z[0]):
+        return FootholdChoice(np.array([d[0], d[1], z[0]]), 0.0, False)
+    raise Unreachable(
+        f"no safe foothold within {search_radius_m * 100:.0f} cm of ({d[0]:.3f}, {d[1]:.3f}) m: the terrain there "
+        f"is unknown, not flat to {flat_tolerance_m * 100:.1f} cm, or more than {max_step_m * 100:.0f} cm "
+        "above/below the previous foothold"
+    )
