@@ -26,7 +26,7 @@ def vdisparity_kernel(disp, step, n_bins, out):
     for v in range(H):
         for u in range(W):
             d = disp[v, u]
-            if not (d > 0.0):  # also rejects NaN
+            if not (d > 0.0 and d < np.inf):  # also rejects NaN
                 continue
             k = int(math.floor(d * inv + 0.5))
             if k < n_bins:

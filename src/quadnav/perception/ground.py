@@ -157,7 +157,7 @@ def detect_ground(disparity: np.ndarray, intrinsics: CameraIntrinsics, *, roll_r
                   hough_min_count: int | None = None, hough_threshold: int = 30,
                   hough_theta_deg: float = 1.0, band_px: float = 0.75, refine_iterations: int = 3,
                   min_height_m: float = 0.03, max_height_m: float = 3.0,
-                  min_pitch_deg: float = -30.0, max_pitch_deg: float = 60.0,
+                  min_pitch_deg: float = -30.0, max_pitch_deg: float = 50.0,
                   min_quality: float = 0.15, min_inliers: int = 300,
                   method: str = "hough") -> GroundPlane:
     """Find the floor in a disparity image by v-disparity (paper 4.3.1).
@@ -229,7 +229,7 @@ def ground_from_vdisparity(hist: np.ndarray, intrinsics: CameraIntrinsics, *, st
                            hough_min_count: int | None = None, hough_threshold: int = 30,
                            hough_theta_deg: float = 1.0, band_px: float = 0.75, refine_iterations: int = 3,
                            min_height_m: float = 0.03, max_height_m: float = 3.0,
-                           min_pitch_deg: float = -30.0, max_pitch_deg: float = 60.0,
+                           min_pitch_deg: float = -30.0, max_pitch_deg: float = 50.0,
                            min_quality: float = 0.15, min_inliers: int = 300,
                            method: str = "hough") -> GroundPlane:
     """Steps 3-5 of :func:`detect_ground` on a ready v-disparity image (H, n_bins) int."""
