@@ -147,3 +147,11 @@ def test_format_record():
     assert "[state] walking" in line and "3.00s" in line
     assert "cycle 4" in format_record({"type": "cycle", "index": 4, "t_sim": None, "t_wall": 0,
                                        "timings_ms": {"vision": 12.345}})
+
+
+def test_append_continues_numbering(tmp_path):
+    with Telemetry(tmp_path) as tel:
+        tel.event("info", "first")
+    with Telemetry(tmp_path, append=True) as tel:
+        tel.event("info", "second")
+    assert [r["seq"] for r in read_telemetry(tmp_path)] == [0, 1, 2, 3]

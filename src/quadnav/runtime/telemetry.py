@@ -140,6 +140,9 @@ class Telemetry:
             p.parent.mkdir(parents=True, exist_ok=True)
             self.path = p
             self.run_dir = p.parent
+            if append and p.is_file():  # continue the numbering of the existing records
+                with open(p, "rb") as fh:
+                    self._seq = sum(chunk.count(b"\n") for chunk in iter(lambda: fh.read(1 << 20), b""))
             # Line-buffered text: each record reaches the OS as soon as its newline is written.
             self._fh = open(p, "a" if append else "w", encoding="utf-8", buffering=1)  # noqa: SIM115
         self._write("meta", {"schema": SCHEMA, "pid": os.getpid(), "started": time.time()})

@@ -32,7 +32,6 @@ function extraFields(rec) {
 function rowVisible(tr) {
   const type = tr.dataset.type;
   if (type === "cycle" && !$("show-cycles").checked) return false;
-  if (type === "pose" && !$("show-poses").checked) return false;
   if (type === "event" && state.hiddenKinds.has(tr.dataset.kind)) return false;
   const q = $("text-filter").value.trim().toLowerCase();
   return !q || tr.textContent.toLowerCase().includes(q);
@@ -206,7 +205,9 @@ function handle(rec) {
   } else if (rec.type === "artifact") {
     showArtifact(rec);
   }
-  logRow(rec);
+  // Poses arrive at the control rate: they go to the trajectory only, so that they never push
+  // events out of the bounded log.
+  if (rec.type !== "pose") logRow(rec);
 }
 
 function connect() {
@@ -220,7 +221,7 @@ function connect() {
   };
 }
 
-for (const id of ["text-filter", "show-cycles", "show-poses"]) $(id).addEventListener("input", applyFilters);
+for (const id of ["text-filter", "show-cycles"]) $(id).addEventListener("input", applyFilters);
 fetch("/api/info").then((r) => r.json()).then((info) => {
   $("run-name").textContent = info.run_dir + (info.exists ? "" : " (waiting for telemetry)");
   document.title = "quadnav — " + info.run_dir;
