@@ -21,6 +21,7 @@ HEUR_EUCLIDEAN = 0
 HEUR_MANHATTAN = 1
 HEUR_MINKOWSKI = 2
 HEUR_OCTILE = 3
+HEUR_TABLE = 4  # h = htab[v], a precomputed exact cost-to-go (paper_exact)
 
 # Return codes of astar_chunk.
 FOUND = 0
@@ -78,7 +79,9 @@ def _heap_pop(keys, nodes, size):
 
 
 @njit(inline="always")
-def _heuristic(i, j, gi, gj, heur, p, res, tol, explore, nx, ny):
+def _heuristic(v, i, j, gi, gj, heur, p, res, tol, explore, nx, ny, htab):
+    if heur == HEUR_TABLE:
+        return htab[v]
     if explore:
         # Euclidean distance to the nearest map border cell: a lower bound of the distance to
         # any free border cell, 1-Lipschitz, hence consistent.
@@ -130,7 +133,38 @@ def astar_init(start, lab, parent, stamp, heap_keys, heap_nodes, state, cells, m
 
 
 @njit
-def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, c, d, res, tol, min_clear,
+def astar_init_multi(starts, lab, parent, stamp, heap_keys, heap_nodes, state, cells):
+    """Start a Dijkstra-style search (additive labels, cost 0) from every cell in ``starts``."""
+    gen = state[S_GEN] + 2
+    state[S_GEN] = gen
+    size = 0
+    for s in starts:
+        if stamp[s] == gen:
+            continue
+        lab[s, L_COST] = 0.0
+        lab[s, L_GLEN] = 0.0
+        lab[s, L_KSUM] = 0.0
+        lab[s, L_FMIN] = cells[s, C_CLEAR]
+        lab[s, L_PEN] = 0.0
+        parent[s] = -1
+        stamp[s] = gen
+        size = _heap_push(heap_keys, heap_nodes, size, 0.0, s)
+    state[S_HEAP] = size
+    state[S_EXPANSIONS] = 0
+    state[S_FOUND] = -1
+    state[S_NEXP] = 0
+
+
+@njit
+def cost_table(lab, stamp, state, out):
+    """``out[v]`` = label cost of every cell reached by the last search, inf elsewhere."""
+    gen = state[S_GEN]
+    for v in range(out.shape[0]):
+        out[v] = lab[v, L_COST] if stamp[v] >= gen else np.inf
+
+
+@njit
+def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, c, d, res, tol, min_clear, htab,
                 lab, parent, stamp, heap_keys, heap_nodes, state, record, expanded, max_steps):
     """Run up to ``max_steps`` expansions of the A* core.
 
@@ -209,11 +243,13 @@ def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, 
                 lab[v, L_PEN] = pen_u + spen
                 lab[v, L_FMIN] = nf
                 parent[v] = u
-                h = _heuristic(vi, vj, gi, gj, heur, p, res, tol, explore, nx, ny)
+                h = _heuristic(v, vi, vj, gi, gj, heur, p, res, tol, explore, nx, ny, htab)
                 if mode == MODE_PLAIN:
                     key = ncost + h
                 else:
                     key = ncost + b * h
+                if key == np.inf:
+                    continue  # the goal is unreachable from v (table heuristic)
                 size = _heap_push(heap_keys, heap_nodes, size, key, v)
     state[S_EXPANSIONS] += steps
     state[S_HEAP] = size

@@ -139,19 +139,27 @@ class _Grid:
         return cls(nx, ny, cells, float(cm.resolution))
 
 
+_NO_TABLE = np.zeros(1)
+
+
 def _run(grid: _Grid, ws: _Workspace, start: int, goal_mask: np.ndarray, goal_cell: tuple[int, int], *,
          explore: bool, mode: str, heuristic: str, minkowski_p: float, a: float, b: float, c: float, d: float,
-         tol: float, min_clear: float, max_expansions: int, deadline: float, record: bool) -> SearchOutcome:
+         tol: float, min_clear: float, max_expansions: int, deadline: float, record: bool,
+         htab: np.ndarray | None = None, starts: np.ndarray | None = None) -> SearchOutcome:
     code = _MODE_CODE[mode]
-    K.astar_init(start, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.state, grid.cells, code, c)
-    heur = HEURISTICS[heuristic]
+    if starts is not None:
+        K.astar_init_multi(starts, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.state, grid.cells)
+    else:
+        K.astar_init(start, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.state, grid.cells, code, c)
+    heur = K.HEUR_TABLE if htab is not None else HEURISTICS[heuristic]
+    htab = _NO_TABLE if htab is None else htab
     budget_left = max_expansions
     timed = np.isfinite(deadline)
     while True:
         steps = min(budget_left, _CHUNK) if timed else budget_left
         before = int(ws.state[K.S_EXPANSIONS])
         rc = K.astar_chunk(grid.nx, grid.ny, grid.cells, goal_mask, goal_cell[0], goal_cell[1], explore, code, heur,
-                           float(minkowski_p), a, b, c, d, grid.res, tol, min_clear, ws.lab, ws.parent, ws.stamp,
+                           float(minkowski_p), a, b, c, d, grid.res, tol, min_clear, htab, ws.lab, ws.parent, ws.stamp,
                            ws.heap_keys, ws.heap_nodes, ws.state, record, ws.expanded, steps)
         budget_left -= int(ws.state[K.S_EXPANSIONS]) - before
         expanded = ws.expanded[: ws.state[K.S_NEXP]].copy() if record else None
@@ -187,7 +195,8 @@ def astar_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, goal_ce
                  b: float = 1.0, c: float = 0.5, d: float = 2.0, goal_tolerance_m: float = 0.0,
                  min_clearance_m: float = -np.inf, max_expansions: int = 1_000_000,
                  time_limit_s: float | None = None, record_expanded: bool = False,
-                 _grid: _Grid | None = None, _ws: _Workspace | None = None) -> SearchOutcome:
+                 _grid: _Grid | None = None, _ws: _Workspace | None = None,
+                 _htab: np.ndarray | None = None) -> SearchOutcome:
     """One A* search on a cost map (modes ``plain``, ``additive``, ``paper``).
 
     Low-level: no start/goal policies (see :func:`quadnav.planning.planner.plan`).
@@ -229,7 +238,7 @@ def astar_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, goal_ce
     deadline = np.inf if time_limit_s is None else time.perf_counter() + float(time_limit_s)
     return _run(grid, ws, si * grid.ny + sj, gm, gc, explore=explore, mode=mode, heuristic=heuristic,
                 minkowski_p=minkowski_p, a=a, b=b, c=c, d=d, tol=goal_tolerance_m, min_clear=min_clearance_m,
-                max_expansions=max_expansions, deadline=deadline, record=record_expanded)
+                max_expansions=max_expansions, deadline=deadline, record=record_expanded, htab=_htab)
 
 
 def path_terms(costmap: CostMap, cells: np.ndarray) -> dict[str, float]:
@@ -277,8 +286,8 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
     (``h`` vanishes at the goal, so ``b`` does not change which path is best.)
 
     Method (a sweep over clearance thresholds). Let ``D(L)`` be the minimum of the additive
-    cost ``a*g + d*k`` over paths that use only cells with clearance ``>= L`` (one ordinary A*
-    with the consistent heuristic ``a * euclidean``, cells below ``L`` blocked). Then
+    cost ``a*g + d*k`` over paths that use only cells with clearance ``>= L`` (one A* with cells
+    below ``L`` blocked; see the comments in the code for its heuristic). Then
 
         J* = min over levels L of  D(L) - c*L.
 
@@ -294,10 +303,14 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
     the start's and the goal cells' clearance), since no higher level can then do better.
     The returned path is the one whose ``J`` (evaluated by :func:`path_terms`) is lowest.
 
+    ``goal_mask`` alone defines the goal set (``goal_cell``, ``explore`` and
+    ``goal_tolerance_m`` are accepted for symmetry with :func:`astar_search` and not needed).
+
     Returns
     -------
     SearchOutcome
-        ``objective`` is ``J`` of the returned path; ``expansions`` sums all sweeps.
+        ``objective`` is ``J`` of the returned path; ``expansions`` sums the cost-from-start
+        search and all sweeps.
     """
     if c < 0:
         raise InvalidInput("paper_exact needs c >= 0")
@@ -305,37 +318,66 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
     ws = _workspace(grid.nx * grid.ny, record_expanded)
     deadline = np.inf if time_limit_s is None else time.perf_counter() + float(time_limit_s)
     si, sj = _cell_index(costmap, start_cell)
-    gm = np.ascontiguousarray(goal_mask, dtype=bool)
-    cl = np.asarray(costmap.clearance, dtype=np.float64)
-    goal_cl = cl[gm & ~np.asarray(costmap.inflated)]
+    gm = np.ascontiguousarray(goal_mask, dtype=bool) & ~np.asarray(costmap.inflated)
+    cl = np.asarray(costmap.clearance, np.float64)
+    goal_cl = cl[gm]
     l_max = min(cl[si, sj], goal_cl.max()) if goal_cl.size else -np.inf
-    level = -np.inf
-    best: SearchOutcome | None = None
-    best_j = np.inf
-    total = 0
     expanded_all: list[np.ndarray] = []
+
+    def _budget_exceeded(total: int, msg: str) -> SearchOutcome:
+        exp = np.concatenate(expanded_all) if expanded_all else None
+        return SearchOutcome(PlanStatus.BUDGET_EXCEEDED, np.zeros((0, 2), np.int64), total, exp, msg)
+
+    # Exact cost-from-start of a*g + d*k on the unrestricted grid, by one Dijkstra over the
+    # start's component (so that "no path" costs no more than the start's component). The move
+    # graph and its step costs are symmetric, so the sweeps search *backwards*, from the goal
+    # cells to the start, with this table as heuristic: restricting cells only raises costs, so
+    # it is admissible and consistent for every sweep, and so tight that a sweep expands little
+    # more than its own path.
+    n = grid.nx * grid.ny
+    s_flat = si * grid.ny + sj
+    fwd = _run(grid, ws, s_flat, np.zeros(n, np.uint8), (0, 0), explore=False, mode="additive",
+               heuristic="euclidean", minkowski_p=2.0, a=a, b=0.0, c=0.0, d=d, tol=0.0, min_clear=-np.inf,
+               max_expansions=max_expansions, deadline=deadline, record=record_expanded)
+    total = fwd.expansions
+    if fwd.expanded is not None:
+        expanded_all.append(fwd.expanded)
+    if fwd.status is PlanStatus.BUDGET_EXCEEDED:
+        return _budget_exceeded(total, "paper_exact: budget exceeded in the cost-from-start search")
+    htab = np.empty(n)
+    K.cost_table(ws.lab, ws.stamp, ws.state, htab)
+    goal_flat = np.flatnonzero(gm.ravel())
+    goal_flat = goal_flat[np.isfinite(htab[goal_flat])]
+    start_mask = np.zeros(n, np.uint8)
+    start_mask[s_flat] = 1
+    level = -np.inf
+    best_cells: np.ndarray | None = None
+    best_j = np.inf
     sweeps = 0
+    cl_flat = cl.ravel()
     while True:
+        sources = goal_flat[cl_flat[goal_flat] >= level]
+        if sources.size == 0:
+            break
         budget = max_expansions - total
-        remaining = None if not np.isfinite(deadline) else max(deadline - time.perf_counter(), 0.0)
-        out = astar_search(costmap, (si, sj), gm, goal_cell=goal_cell, explore=explore, mode="additive",
-                           heuristic="euclidean", a=a, b=a, c=0.0, d=d, goal_tolerance_m=goal_tolerance_m,
-                           min_clearance_m=level, max_expansions=max(budget, 0), time_limit_s=remaining,
-                           record_expanded=record_expanded, _grid=grid, _ws=ws)
+        if budget <= 0:
+            return _budget_exceeded(total, f"paper_exact: expansion budget used up after {sweeps} sweeps")
+        out = _run(grid, ws, -1, start_mask, (si, sj), explore=False, mode="additive", heuristic="euclidean",
+                   minkowski_p=2.0, a=a, b=1.0, c=0.0, d=d, tol=0.0, min_clear=level, max_expansions=budget,
+                   deadline=deadline, record=record_expanded, htab=htab, starts=sources)
         sweeps += 1
         total += out.expansions
         if out.expanded is not None:
             expanded_all.append(out.expanded)
         if out.status is PlanStatus.BUDGET_EXCEEDED:
-            exp = np.concatenate(expanded_all) if expanded_all else None
-            return SearchOutcome(PlanStatus.BUDGET_EXCEEDED, np.zeros((0, 2), np.int64), total, exp,
-                                 f"paper_exact: budget exceeded in sweep {sweeps}")
+            return _budget_exceeded(total, f"paper_exact: budget exceeded in sweep {sweeps}")
         if out.status is PlanStatus.NO_PATH:
             break
-        terms = path_terms(costmap, out.cells)
+        cells = out.cells[::-1].copy()  # searched goal -> start
+        terms = path_terms(costmap, cells)
         j = objective_value(terms, "paper_exact", a=a, c=c, d=d)
         if j < best_j:
-            best_j, best = j, out
+            best_j, best_cells = j, cells
         d_level = a * terms["g"] + d * terms["k"]
         if c == 0 or d_level - c * l_max >= best_j:
             break
@@ -345,10 +387,10 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
     exp = None
     if record_expanded and expanded_all:
         exp = np.concatenate(expanded_all)
-    if best is None:
+    if best_cells is None:
         return SearchOutcome(PlanStatus.NO_PATH, np.zeros((0, 2), np.int64), total, exp,
                              "no path: every reachable free cell was expanded")
-    return SearchOutcome(PlanStatus.SUCCESS, best.cells, total, exp, f"paper_exact: {sweeps} clearance sweeps",
+    return SearchOutcome(PlanStatus.SUCCESS, best_cells, total, exp, f"paper_exact: {sweeps} clearance sweeps",
                          objective=best_j)
 
 
