@@ -6,7 +6,7 @@ from fakes_hw import ADDR, FakeVl53
 
 from quadnav.drivers.base import RangeSensor
 from quadnav.drivers.vl53l0x import Vl53l0x
-from quadnav.errors import DeviceError
+from quadnav.errors import DeviceError, InvalidInput
 
 
 def make(bus, **kw):
@@ -79,3 +79,29 @@ def test_stamp_from_clock(clock):
     clock.t = 12.5
     tof = Vl53l0x(FakeVl53(), clock=clock, poll_sleep=lambda s: None)
     assert tof.read().stamp_s == 12.5
+
+
+def test_timing_budget_resplit_after_sequence_change():
+    """Known answer from ST's default tuning: VCSEL 14/10 PCLKs, MSRC 38, pre 151, final 509 MCLKs.
+
+    Before the change (sequence 0xF8: TCC, DSS, pre, final) the budget is 33971 us; after 0xE8
+    (TCC off) the final range gets 33971 - 17067 = 16904 us = 443 MCLKs of 38131 ns, + 151 pre
+    = 594 -> encoded 0x0294.
+    """
+    bus = FakeVl53()
+    tof = make(bus)
+    assert (0x71, [0x02, 0x94]) in bus.writes()
+    # ST's get uses a 1910 us start overhead, its set 1320 us: get(set(b)) ~ b + 590
+    assert tof.get_timing_budget_us() == 34529
+
+
+def test_timing_budget_setting():
+    from quadnav.drivers.vl53l0x import decode_timeout, encode_timeout
+
+    tof = make(FakeVl53(), timing_budget_s=0.05)
+    assert abs(tof.get_timing_budget_us() - (50000 + 590)) < 60
+    with pytest.raises(InvalidInput, match="20000"):
+        tof.set_timing_budget_us(15000)
+    for m in (1, 2, 255, 256, 257, 594, 5000, 60000):
+        reg = encode_timeout(m)
+        assert 0 <= m - decode_timeout(reg) < 2 ** (reg >> 8)  # rounds down by less than one LSB

@@ -25,9 +25,15 @@ A single-shot measurement (:meth:`Vl53l0x.read`) restores the stop variable, wri
 16-bit big-endian range in millimetres at ``RESULT_RANGE_STATUS + 10`` (``0x1E``), the device
 range status in bits 6:3 of ``RESULT_RANGE_STATUS`` (``0x14``), and clears the interrupt.
 
-Not done: the measurement-timing-budget recalculation after the sequence change (the default
-~33 ms budget stays approximately in force), reference SPAD *management* (ST performs it on
-bare modules), offset/crosstalk calibration, continuous and long-range modes.
+The measurement timing budget (``VL53L0X_Get/SetMeasurementTimingBudgetMicroSeconds``) is read
+before the sequence change and re-applied after it, as ST does, or set to ``timing_budget_s``:
+it is split over the enabled sequence steps (``0x01`` bits: TCC 4, DSS 3, MSRC 2, pre-range 6,
+final range 7) using the VCSEL periods (``0x50``, ``0x70``) and step timeouts (``0x46``,
+``0x51``, ``0x71``, "LSByte * 2^MSByte + 1" macro periods); the remainder goes to the final range.
+A longer budget lowers the range noise by about sqrt(budget ratio).
+
+Not done: reference SPAD *management* (ST performs it on bare modules), offset/crosstalk
+calibration, continuous and long-range modes.
 
 Readings, by the device range status (bits 6:3 of ``0x14``, decoded as in ST's
 ``VL53L0X_get_pal_range_status``):
@@ -74,6 +80,11 @@ DYNAMIC_SPAD_NUM_REQUESTED_REF_SPAD = 0x4E
 DYNAMIC_SPAD_REF_EN_START_OFFSET = 0x4F
 IDENTIFICATION_MODEL_ID = 0xC0
 I2C_SLAVE_DEVICE_ADDRESS = 0x8A
+MSRC_CONFIG_TIMEOUT_MACROP = 0x46
+PRE_RANGE_CONFIG_VCSEL_PERIOD = 0x50
+PRE_RANGE_CONFIG_TIMEOUT_MACROP_HI = 0x51
+FINAL_RANGE_CONFIG_VCSEL_PERIOD = 0x70
+FINAL_RANGE_CONFIG_TIMEOUT_MACROP_HI = 0x71
 
 #: Range codes the sensor returns when it sees nothing.
 NO_TARGET_MM = (8190, 8191)
@@ -103,6 +114,39 @@ _TUNING: tuple[tuple[int, int], ...] = (
 )
 
 
+def decode_timeout(reg: int) -> int:
+    """Step timeout register (``LSByte * 2^MSByte + 1`` format) -> macro periods."""
+    return ((reg & 0xFF) << ((reg >> 8) & 0xFF)) + 1
+
+
+def encode_timeout(mclks: int) -> int:
+    """Macro periods -> step timeout register (inverse of :func:`decode_timeout`, rounding down)."""
+    if mclks <= 0:
+        return 0
+    ls, ms = mclks - 1, 0
+    while ls > 0xFF:
+        ls >>= 1
+        ms += 1
+    return (ms << 8) | (ls & 0xFF)
+
+
+def _macro_period_ns(vcsel_pclks: int) -> int:
+    # PLL period 1655 ps, 2304 VCSEL clocks per macro period.
+    return (2304 * vcsel_pclks * 1655 + 500) // 1000
+
+
+def mclks_to_us(mclks: int, vcsel_pclks: int) -> int:
+    """Timeout in macro periods -> microseconds, for a VCSEL period in PLL clocks."""
+    mp = _macro_period_ns(vcsel_pclks)
+    return (mclks * mp + mp // 2) // 1000
+
+
+def us_to_mclks(us: int, vcsel_pclks: int) -> int:
+    """Timeout in microseconds -> macro periods, for a VCSEL period in PLL clocks."""
+    mp = _macro_period_ns(vcsel_pclks)
+    return (us * 1000 + mp // 2) // mp
+
+
 class Vl53l0x:
     """VL53L0X single-shot ranging.
 
@@ -121,6 +165,8 @@ class Vl53l0x:
         but lets more spurious reflections through).
     io_2v8 : bool
         Switch the I/O to 2.8 V (the usual breakout boards).
+    timing_budget_s : float, optional
+        Measurement timing budget (>= 20 ms); None keeps ST's default (~33 ms).
     timeout_s : float
         Give up waiting for the sensor after this long (``DeviceError``).
     poll_sleep : callable
@@ -129,11 +175,14 @@ class Vl53l0x:
 
     def __init__(self, bus: I2CBus | None = None, address: int = DEFAULT_ADDRESS, *, clock: Clock | None = None,
                  max_range_m: float = 1.2, signal_rate_limit_mcps: float = 0.25, io_2v8: bool = True,
-                 timeout_s: float = 0.5, poll_sleep: Callable[[float], None] = time.sleep) -> None:
+                 timing_budget_s: float | None = None, timeout_s: float = 0.5,
+                 poll_sleep: Callable[[float], None] = time.sleep) -> None:
         if not (math.isfinite(max_range_m) and 0 < max_range_m <= 2.5):
             raise InvalidInput(f"max_range_m must be in (0, 2.5], got {max_range_m}")
         if not 0 <= signal_rate_limit_mcps <= 511.99:
             raise InvalidInput(f"signal_rate_limit_mcps must be in [0, 511.99], got {signal_rate_limit_mcps}")
+        if timing_budget_s is not None and not (math.isfinite(timing_budget_s) and 0.02 <= timing_budget_s <= 4.0):
+            raise InvalidInput(f"timing_budget_s must be in [0.02, 4] s, got {timing_budget_s}")
         if not (math.isfinite(timeout_s) and timeout_s > 0):
             raise InvalidInput(f"timeout_s must be positive, got {timeout_s}")
         self.dev = I2CDevice(bus if bus is not None else open_bus(1), address, "VL53L0X")
@@ -153,7 +202,7 @@ class Vl53l0x:
             )
         with self.dev.lock:
             self._data_init(io_2v8, signal_rate_limit_mcps)
-            self._static_init()
+            self._static_init(timing_budget_s)
             self._ref_calibration()
 
     # -- helpers ---------------------------------------------------------------------------
@@ -218,7 +267,7 @@ class Vl53l0x:
         self._w(0x80, 0x00)
         return tmp & 0x7F, bool((tmp >> 7) & 0x01)
 
-    def _static_init(self) -> None:
+    def _static_init(self, timing_budget_s: float | None) -> None:
         count, aperture = self._read_spad_info()
         self.spad_count, self.spad_is_aperture = count, aperture
         spad_map = bytearray(self.dev.read_block(GLOBAL_CONFIG_SPAD_ENABLES_REF_0, 6))
@@ -242,7 +291,9 @@ class Vl53l0x:
         self._w(SYSTEM_INTERRUPT_CONFIG_GPIO, 0x04)  # new sample ready
         self._w(GPIO_HV_MUX_ACTIVE_HIGH, self._r(GPIO_HV_MUX_ACTIVE_HIGH) & ~0x10 & 0xFF)  # active low
         self._w(SYSTEM_INTERRUPT_CLEAR, 0x01)
+        budget_us = self.get_timing_budget_us() if timing_budget_s is None else int(round(timing_budget_s * 1e6))
         self._w(SYSTEM_SEQUENCE_CONFIG, 0xE8)  # MSRC and TCC off
+        self.set_timing_budget_us(budget_us)   # re-split the budget over the remaining steps
 
     def _single_ref_calibration(self, vhv_init_byte: int, what: str) -> None:
         self._w(SYSRANGE_START, 0x01 | vhv_init_byte)
@@ -256,6 +307,61 @@ class Vl53l0x:
         self._w(SYSTEM_SEQUENCE_CONFIG, 0x02)
         self._single_ref_calibration(0x00, "phase calibration")
         self._w(SYSTEM_SEQUENCE_CONFIG, 0xE8)
+
+    # -- timing budget ----------------------------------------------------------------------
+    def _steps(self) -> tuple[dict[str, bool], dict[str, int]]:
+        seq = self._r(SYSTEM_SEQUENCE_CONFIG)
+        en = {"tcc": bool(seq >> 4 & 1), "dss": bool(seq >> 3 & 1), "msrc": bool(seq >> 2 & 1),
+              "pre": bool(seq >> 6 & 1), "final": bool(seq >> 7 & 1)}
+        pre_vcsel = (self._r(PRE_RANGE_CONFIG_VCSEL_PERIOD) + 1) << 1
+        final_vcsel = (self._r(FINAL_RANGE_CONFIG_VCSEL_PERIOD) + 1) << 1
+        msrc_mclks = self._r(MSRC_CONFIG_TIMEOUT_MACROP) + 1
+        pre_mclks = decode_timeout(self.dev.read_u16_be(PRE_RANGE_CONFIG_TIMEOUT_MACROP_HI))
+        final_mclks = decode_timeout(self.dev.read_u16_be(FINAL_RANGE_CONFIG_TIMEOUT_MACROP_HI))
+        if en["pre"]:
+            final_mclks -= pre_mclks
+        t = {"pre_vcsel": pre_vcsel, "final_vcsel": final_vcsel, "pre_mclks": pre_mclks,
+             "msrc_us": mclks_to_us(msrc_mclks, pre_vcsel), "pre_us": mclks_to_us(pre_mclks, pre_vcsel),
+             "final_us": mclks_to_us(final_mclks, final_vcsel)}
+        return en, t
+
+    def _used_budget_us(self, en: dict[str, bool], t: dict[str, int], start_overhead: int) -> int:
+        used = start_overhead + 960  # start + end overheads
+        if en["tcc"]:
+            used += t["msrc_us"] + 590
+        if en["dss"]:
+            used += 2 * (t["msrc_us"] + 690)
+        elif en["msrc"]:
+            used += t["msrc_us"] + 660
+        if en["pre"]:
+            used += t["pre_us"] + 660
+        return used
+
+    def get_timing_budget_us(self) -> int:
+        """The current measurement timing budget [us] (ST's get, with its 1910 us start overhead)."""
+        with self.dev.lock:
+            en, t = self._steps()
+            budget = self._used_budget_us(en, t, 1910)
+            if en["final"]:
+                budget += t["final_us"] + 550
+        return budget
+
+    def set_timing_budget_us(self, budget_us: int) -> None:
+        """Set the measurement timing budget [us] (>= 20000): the final range gets what is left."""
+        if budget_us < 20000:
+            raise InvalidInput(f"VL53L0X timing budget must be >= 20000 us, got {budget_us}")
+        with self.dev.lock:
+            en, t = self._steps()
+            if not en["final"]:
+                return
+            used = self._used_budget_us(en, t, 1320) + 550
+            if used > budget_us:
+                raise InvalidInput(f"VL53L0X timing budget {budget_us} us is below the {used} us "
+                                   "the enabled sequence steps need")
+            final_mclks = us_to_mclks(budget_us - used, t["final_vcsel"])
+            if en["pre"]:
+                final_mclks += t["pre_mclks"]
+            self.dev.write_u16_be(FINAL_RANGE_CONFIG_TIMEOUT_MACROP_HI, encode_timeout(final_mclks))
 
     # -- ranging --------------------------------------------------------------------------
     def read_mm(self) -> tuple[int, int]:
