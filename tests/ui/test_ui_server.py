@@ -170,3 +170,16 @@ def test_cli_serves_and_refuses_remote(tmp_path):
     r = subprocess.run([sys.executable, "-m", "quadnav", "ui", str(tmp_path), "--host", "0.0.0.0", "--port", "0"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 1 and "non-loopback" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_ui_imports_no_algorithm_code():
+    import subprocess
+    import sys
+
+    code = ("import sys, quadnav.ui.server, quadnav.commands.ui; "
+            "bad = [m for m in sys.modules if m.split('.')[:2] in (['quadnav', p] for p in "
+            "('perception', 'planning', 'gait', 'sim', 'viz', 'robots')) or m == 'quadnav.runtime.navigator' "
+            "or m in ('numba', 'mujoco', 'cv2', 'skimage', 'scipy')]; print(','.join(bad))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == ""
