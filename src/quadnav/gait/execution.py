@@ -1,0 +1,461 @@
+"""Running a :class:`~quadnav.types.GaitPlan` on a robot with feedback from onboard signals only.
+
+The robot is anything with the device Protocols (:class:`~quadnav.drivers.base.LegServos` and
+:class:`~quadnav.drivers.base.Clock`) plus ``robot.imu.read()`` and ``robot.foot_contacts()``:
+the MuJoCo :class:`~quadnav.sim.robot.SimRobot` or the hardware drivers. Nothing here reads
+ground truth.
+
+Feedback (``feedback=True``)
+    * Targets are taken ``lookahead_s`` ahead in the plan (servo latency + lag).
+    * A :class:`LegOdometry` estimates the body pose in the plan's frame from the stance feet's
+      kinematics (measured joint angles), the IMU attitude and the IMU heading.
+    * A :class:`PlanCorrection` steers: a planar transform of the rest of the plan moves at a
+      bounded rate against the lateral and heading errors of the estimate (heading and lateral
+      correction along the path). Stance feet keep the correction they landed with, so the body
+      turns/shifts relative to them and the next footholds land on the corrected line.
+    * Self-levelling (:class:`~quadnav.gait.leveling.Leveler`) adds a PI roll/pitch offset so
+      the IMU attitude follows the planned body attitude.
+
+    With ``feedback=False`` the plan's feet and body poses are used as they are (open loop,
+    still with the look-ahead; levelling still applies when ``leveling=True``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from quadnav.errors import InvalidInput
+from quadnav.gait.kinematics import body_ik, leg_fk, pose_rotation, workspace_check
+from quadnav.gait.leveling import Leveler
+from quadnav.geometry.transforms import wrap_angle
+from quadnav.types import GaitPlan, JointTargets
+
+__all__ = ["LegOdometry", "ExecutionResult", "execute_plan", "stand", "move_joints", "stand_still_plan"]
+
+
+class LegOdometry:
+    """Body pose estimate from stance-foot kinematics and the IMU (no ground truth).
+
+    Between two ticks, every foot that is in stance at both (planned stance *and* touching)
+    is assumed fixed in the world; the body displacement is the mean displacement of those feet
+    in the heading-aligned frame, which uses the IMU roll, pitch and yaw, after removing the
+    rolling of the foot spheres (a sphere rolling without slip moves its centre by radius x
+    shin rotation). Heading is the IMU's integrated yaw. With no foot in stance the body coasts at its last velocity.
+
+    Parameters
+    ----------
+    profile : RobotProfile
+    pose0 : ndarray, shape (6,)
+        Initial pose in the plan's frame (x, y, z, roll, pitch, yaw).
+    imu_yaw0 : float
+        IMU yaw reading at ``pose0`` [rad].
+    """
+
+    def __init__(self, profile, pose0: np.ndarray, imu_yaw0: float):
+        self.profile = profile
+        self.pose = np.asarray(pose0, float).copy()
+        if self.pose.shape != (6,) or not np.all(np.isfinite(self.pose)):
+            raise InvalidInput(f"pose0 must be a finite (6,) pose, got {self.pose}")
+        self._yaw_offset = float(self.pose[5] - imu_yaw0)
+        self._prev_rel: np.ndarray | None = None
+        self._prev_stance = np.zeros(4, bool)
+        self._vel = np.zeros(3)
+        #: estimated foot sphere centres and their rolling-contact fixed points in the plan frame (4, 3)
+        self.feet_world = np.zeros((4, 3))
+        self.fixed_world = np.zeros((4, 3))
+        self.roll_offset = np.zeros((4, 3))
+
+    def update(self, q_meas: np.ndarray, imu: Any, stance: np.ndarray, dt: float) -> np.ndarray:
+        """Advance the estimate by one tick; returns the pose (6,) and sets ``feet_world`` (4, 3).
+
+        Parameters
+        ----------
+        q_meas : ndarray, shape (4, 3)
+            Measured joint angles [rad].
+        imu : ImuReading
+        stance : ndarray, shape (4,), bool
+            Feet to treat as fixed on the ground now.
+        dt : float
+            Time since the previous update [s].
+        """
+        yaw = float(wrap_angle(imu.yaw + self._yaw_offset))
+        R = pose_rotation(np.array([0, 0, 0, imu.roll, imu.pitch, yaw]))
+        q_meas = np.asarray(q_meas, float)
+        centres = leg_fk(self.profile, q_meas) @ R.T
+        # A foot sphere rolling without slip moves its centre by r * (shin rotation): the point
+        # that stays fixed in the world is centre - roll_offset.
+        phi_y = imu.pitch + q_meas[:, 1] + q_meas[:, 2]
+        phi_x = imu.roll + q_meas[:, 0]
+        c, s = math.cos(yaw), math.sin(yaw)
+        ox, oy = self.profile.foot_radius_m * phi_y, -self.profile.foot_radius_m * phi_x
+        self.roll_offset = np.stack([c * ox - s * oy, s * ox + c * oy, np.zeros(4)], axis=1)
+        rel = centres - self.roll_offset
+        stance = np.asarray(stance, bool)
+        if self._prev_rel is not None:
+            both = stance & self._prev_stance
+            if both.any():
+                delta = np.mean(self._prev_rel[both] - rel[both], axis=0)
+                self._vel = delta / dt if dt > 0 else self._vel
+            else:
+                delta = self._vel * dt
+            self.pose[:3] += delta
+        self.pose[3:] = (imu.roll, imu.pitch, yaw)
+        self._prev_rel = rel
+        self._prev_stance = stance
+        self.fixed_world = self.pose[:3] + rel
+        self.feet_world = self.pose[:3] + centres
+        return self.pose.copy()
+
+
+class PlanCorrection:
+    """Steering correction: a planar transform (dx, dy, dyaw) applied to the rest of the plan.
+
+    The plan's frame is the odometry frame. Each tick the estimated body pose is compared with
+    the planned pose in the path-tangent frame, and the correction moves at a bounded rate
+    against the lateral and heading errors (an integral controller with time constants
+    ``1/k_lateral`` and ``1/k_yaw``): the body, and the footholds of the legs that land from
+    now on, are shifted and turned by it, so the robot steers back onto the planned line.
+    Feet already in stance keep the correction they landed with (they are never dragged); the
+    body moves relative to them by the change of the correction since then.
+    """
+
+    def __init__(self, *, k_lateral: float = 1.5, k_yaw: float = 2.0, max_rate_mps: float = 0.05,
+                 max_rate_radps: float = 0.4):
+        self.k_lateral, self.k_yaw = k_lateral, k_yaw
+        self.max_rate_mps, self.max_rate_radps = max_rate_mps, max_rate_radps
+        self.c = np.zeros(3)  # applied as p' = R(c[2]) p + c[:2]
+        self.lateral_error_m = 0.0
+        self.yaw_error_rad = 0.0
+
+    def copy_c(self) -> np.ndarray:
+        return self.c.copy()
+
+    @staticmethod
+    def apply(c: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """Apply correction ``c`` to points (..., >=2) (xy mapped; other coordinates kept)."""
+        out = np.array(pts, float)
+        co, si = math.cos(c[2]), math.sin(c[2])
+        x, y = out[..., 0].copy(), out[..., 1].copy()
+        out[..., 0] = co * x - si * y + c[0]
+        out[..., 1] = si * x + co * y + c[1]
+        return out
+
+    def pose(self, p: np.ndarray) -> np.ndarray:
+        out = self.apply(self.c, np.asarray(p, float))
+        out[5] = wrap_angle(out[5] + self.c[2])
+        return out
+
+    def update(self, planned_now: np.ndarray, est: np.ndarray, dt: float) -> None:
+        """Move the correction against the error of ``est`` w.r.t. the plan's pose now."""
+        yaw = float(planned_now[5])
+        t = np.array([math.cos(yaw), math.sin(yaw)])
+        n = np.array([-t[1], t[0]])
+        e_lat = float((est[:2] - planned_now[:2]) @ n)
+        e_yaw = float(wrap_angle(est[5] - yaw))
+        self.lateral_error_m, self.yaw_error_rad = e_lat, e_yaw
+        v = float(np.clip(-self.k_lateral * e_lat, -self.max_rate_mps, self.max_rate_mps))
+        w = float(np.clip(-self.k_yaw * e_yaw, -self.max_rate_radps, self.max_rate_radps))
+        self.c[:2] += v * dt * n
+        # turn the corrected plan about the robot's position
+        d = w * dt
+        co, si = math.cos(d), math.sin(d)
+        R = np.array([[co, -si], [si, co]])
+        self.c[:2] = R @ (self.c[:2] - est[:2]) + est[:2]
+        self.c[2] = wrap_angle(self.c[2] + d)
+
+
+@dataclass
+class ExecutionResult:
+    """What happened while a plan ran (onboard view; the evaluator adds ground truth).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Robot clock at each tick [s].
+    planned_pose, odometry_pose : ndarray (N, 6)
+        Planned body pose and the onboard estimate, in the plan's frame.
+    commanded_body_pose : ndarray (N, 6)
+        Body pose given to the IK (plan + feedback corrections + levelling).
+    q_cmd, q_meas : ndarray (N, 4, 3)
+        Commanded and measured joint angles [rad].
+    contacts : ndarray (N, 4) bool
+        Measured foot contacts.
+    imu_rpy : ndarray (N, 3)
+        IMU roll, pitch, yaw [rad].
+    leveling_offset : ndarray (N, 2)
+        Roll/pitch offsets from the levelling loop [rad].
+    ik_clipped_ticks : int
+        Ticks where some foot target had to be projected onto the workspace.
+    completed : bool
+        The whole plan ran (not aborted).
+    abort_reason : str
+    servo_stats : dict
+        The robot's servo statistics (saturation fraction per joint, clipped targets), if it has any.
+    wall_time_s : float
+    """
+
+    t: np.ndarray
+    planned_pose: np.ndarray
+    odometry_pose: np.ndarray
+    commanded_body_pose: np.ndarray
+    q_cmd: np.ndarray
+    q_meas: np.ndarray
+    contacts: np.ndarray
+    imu_rpy: np.ndarray
+    leveling_offset: np.ndarray
+    ik_clipped_ticks: int = 0
+    completed: bool = True
+    abort_reason: str = ""
+    servo_stats: dict[str, Any] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    @property
+    def final_odometry(self) -> np.ndarray:
+        return self.odometry_pose[-1] if len(self.odometry_pose) else np.full(6, np.nan)
+
+    @property
+    def tracking_rms(self) -> np.ndarray:
+        """RMS joint tracking error (measured vs commanded) per joint, shape (4, 3) [rad]."""
+        if len(self.q_cmd) < 2:
+            return np.zeros((4, 3))
+        return np.sqrt(np.mean((self.q_cmd[:-1] - self.q_meas[1:]) ** 2, axis=0))
+
+
+def _swing_phases(contacts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per tick and leg: swing progress s in [0, 1], index of the lift-off tick, of the landing tick."""
+    T = contacts.shape[0]
+    s = np.zeros((T, 4))
+    lift = np.full((T, 4), -1)
+    land = np.full((T, 4), -1)
+    for leg in range(4):
+        c = contacts[:, leg]
+        i = 0
+        while i < T:
+            if c[i]:
+                i += 1
+                continue
+            j = i
+            while j < T and not c[j]:
+                j += 1
+            # swing covers ticks i..j-1; last stance tick i-1, landing tick j
+            n = j - i + 1
+            s[i:j, leg] = (np.arange(i, j) - i + 1) / n
+            lift[i:j, leg] = i - 1
+            land[i:j, leg] = j
+            i = j
+    return s, lift, land
+
+
+def _control_dt(plan: GaitPlan) -> float:
+    if len(plan.t) < 2:
+        raise InvalidInput("plan needs at least 2 ticks")
+    dts = np.diff(plan.t)
+    if not np.all(dts > 0):
+        raise InvalidInput("plan.t must increase strictly")
+    return float(np.median(dts))
+
+
+def move_joints(robot, q_target: np.ndarray, *, duration_s: float = 0.5, control_hz: float = 50.0) -> None:
+    """Move all joints from their measured angles to ``q_target`` (4, 3) along a smooth ramp."""
+    q_target = np.asarray(q_target, float)
+    if q_target.shape != (4, 3) or not np.all(np.isfinite(q_target)):
+        raise InvalidInput(f"q_target must be finite with shape (4, 3), got {q_target.shape}")
+    q0 = robot.positions()
+    n = max(1, int(round(duration_s * control_hz)))
+    dt = 1.0 / control_hz
+    for k in range(1, n + 1):
+        u = k / n
+        w = u * u * (3 - 2 * u)
+        robot.command(JointTargets(q0 + w * (q_target - q0), robot.now()))
+        robot.sleep(dt)
+
+
+def stand(robot, profile, *, body_height_m: float | None = None, duration_s: float = 0.6,
+          hold_s: float = 0.4, control_hz: float = 50.0) -> np.ndarray:
+    """Bring the robot to the nominal stance (optionally at another body height) and hold it.
+
+    Returns the joint targets of the stance, shape (4, 3) [rad].
+    """
+    feet = profile.stance_feet.copy()
+    if body_height_m is not None:
+        feet[:, 2] = -float(body_height_m)
+    chk = workspace_check(profile, feet)
+    if not chk.ok.all():
+        from quadnav.errors import Unreachable
+
+        bad = int(np.flatnonzero(~chk.ok)[0])
+        raise Unreachable(f"stand: {chk.describe((bad,))}")
+    q = chk.q
+    move_joints(robot, q, duration_s=duration_s, control_hz=control_hz)
+    n = int(round(hold_s * control_hz))
+    for _ in range(n):
+        robot.command(JointTargets(q, robot.now()))
+        robot.sleep(1.0 / control_hz)
+    return q
+
+
+def stand_still_plan(profile, duration_s: float, *, control_hz: float = 50.0,
+                     pose: np.ndarray | None = None) -> GaitPlan:
+    """A plan that holds the nominal stance at ``pose`` for ``duration_s`` (for standing/levelling)."""
+    n = max(2, int(round(duration_s * control_hz)) + 1)
+    t = np.arange(n) / control_hz
+    p = np.zeros(6) if pose is None else np.asarray(pose, float)
+    bp = np.repeat(p[None], n, axis=0)
+    fb = np.repeat(profile.stance_feet[None], n, axis=0)
+    R = pose_rotation(p)
+    fw = np.repeat((profile.stance_feet @ R.T + p[:3])[None], n, axis=0)
+    q = np.repeat(profile.stance_q[None], n, axis=0)
+    return GaitPlan(t=t, body_pose=bp, feet_world=fw, feet_body=fb, contacts=np.ones((n, 4), bool),
+                    reference_leg=np.zeros(n, int), joint_targets=q, gait="stand")
+
+
+def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedback: bool = True,
+                 k_lateral: float = 1.5, k_yaw: float = 2.0, max_correction_rate_mps: float = 0.05,
+                 max_correction_rate_radps: float = 0.4, leveler: Leveler | None = None,
+                 contact_threshold_n: float = 1.0, abort_tilt_rad: float = math.radians(60.0),
+                 ramp_in_s: float = 0.3, lookahead_s: float | None = None, servo_lag_s: float = 0.02,
+                 on_tick: Any = None) -> ExecutionResult:
+    """Run a gait plan at its control rate with onboard feedback.
+
+    Parameters
+    ----------
+    robot : LegServos & Clock with ``imu.read()`` and ``foot_contacts(threshold_n)``
+    plan : GaitPlan
+        Feet and body poses in the plan's (path) frame; the robot is assumed to start at
+        ``plan.body_pose[0]``.
+    profile : RobotProfile
+    leveling : bool
+        Run the IMU self-levelling loop.
+    feedback : bool
+        Correct heading and position drift from leg odometry + IMU (see the module docstring).
+    k_lateral, k_yaw : float
+        Gains of the steering correction [1/s] (see :class:`PlanCorrection`).
+    max_correction_rate_mps, max_correction_rate_radps : float
+        Largest rate of the lateral / heading correction [m/s, rad/s].
+    leveler : Leveler, optional
+        Levelling controller (default gains when None).
+    contact_threshold_n : float
+        Foot force above which a foot counts as touching [N].
+    abort_tilt_rad : float
+        Stop (``completed=False``) when the IMU roll or pitch exceeds this [rad].
+    ramp_in_s : float
+        Time to move from the current posture to the plan's first joint targets [s].
+    lookahead_s : float, optional
+        Targets are taken this far ahead in the plan to make up for servo latency and lag
+        (default: the profile's nominal latency + ``servo_lag_s``) [s].
+    servo_lag_s : float
+        Tracking lag of a servo beyond its latency [s].
+    on_tick : callable, optional
+        ``on_tick(i, robot)`` after each tick (evaluators sample ground truth here).
+
+    Returns
+    -------
+    ExecutionResult
+    """
+    if not isinstance(plan, GaitPlan):
+        raise InvalidInput(f"plan must be a GaitPlan, got {type(plan).__name__}")
+    dt = _control_dt(plan)
+    for name, v in (("k_lateral", k_lateral), ("k_yaw", k_yaw), ("max_correction_rate_mps", max_correction_rate_mps),
+                    ("max_correction_rate_radps", max_correction_rate_radps)):
+        if not (math.isfinite(v) and v >= 0):
+            raise InvalidInput(f"{name} must be >= 0, got {v}")
+    lev = leveler if leveler is not None else Leveler()
+    lev.reset()
+    T = len(plan.t)
+    wall0 = time.perf_counter()
+    contacts_plan = np.asarray(plan.contacts, bool)
+    s_swing, _, _ = _swing_phases(contacts_plan)
+    q0 = body_ik(profile, plan.feet_world[0], plan.body_pose[0], clip=True)
+    if ramp_in_s > 0:
+        move_joints(robot, q0, duration_s=ramp_in_s, control_hz=1.0 / dt)
+    if hasattr(robot, "reset_stats"):
+        robot.reset_stats()
+
+    imu = robot.imu.read()
+    odo = LegOdometry(profile, plan.body_pose[0], imu.yaw)
+    odo.update(robot.positions(), imu, contacts_plan[0], dt)
+    corr = PlanCorrection(k_lateral=k_lateral, k_yaw=k_yaw, max_rate_mps=max_correction_rate_mps,
+                          max_rate_radps=max_correction_rate_radps)
+    c_feet = np.zeros((4, 3))
+    prev_stance_cmd = np.ones(4, bool)
+    look = int(round((profile.servo.latency_s + servo_lag_s) / dt)) if lookahead_s is None else \
+        int(round(lookahead_s / dt))
+
+    out_t = np.zeros(T)
+    out_odo = np.zeros((T, 6))
+    out_cmd_pose = np.zeros((T, 6))
+    out_qc = np.zeros((T, 4, 3))
+    out_qm = np.zeros((T, 4, 3))
+    out_c = np.zeros((T, 4), bool)
+    out_imu = np.zeros((T, 3))
+    out_lev = np.zeros((T, 2))
+    clipped = 0
+    completed, reason = True, ""
+    n_done = 0
+    for i in range(T):
+        imu = robot.imu.read()
+        q_meas = robot.positions()
+        touching = np.asarray(robot.foot_contacts(contact_threshold_n), bool)
+        est = odo.update(q_meas, imu, contacts_plan[i] & touching, dt)
+        # command the plan `look` ticks ahead: servo latency and lag
+        j = min(i + look, T - 1)
+        stance_cmd = contacts_plan[j]
+        if feedback:
+            corr.update(plan.body_pose[i], est, dt)
+            # feet that touch down now keep the correction they land with
+            landing = stance_cmd & ~prev_stance_cmd
+            c_feet[landing] = corr.c
+            P = corr.pose(plan.body_pose[j])
+            target = np.empty((4, 3))
+            for leg in range(4):
+                f = plan.feet_world[j, leg]
+                if stance_cmd[leg]:
+                    target[leg] = PlanCorrection.apply(c_feet[leg], f)
+                else:
+                    # swing: from the lift-off correction to the current one
+                    u = s_swing[j, leg]
+                    target[leg] = (1 - u) * PlanCorrection.apply(c_feet[leg], f) + u * PlanCorrection.apply(corr.c, f)
+            prev_stance_cmd = stance_cmd
+        else:
+            P = np.array(plan.body_pose[j], float)
+            target = np.array(plan.feet_world[j], float)
+        cmd_pose = P.copy()
+        if leveling:
+            cmd_pose[3:5] += lev.update(np.array([imu.roll, imu.pitch]), plan.body_pose[i, 3:5], dt)
+        chk = workspace_check(profile, _to_body(target, cmd_pose))
+        if not chk.ok.all():
+            clipped += 1
+        q_cmd = chk.q
+        robot.command(JointTargets(q_cmd, robot.now()))
+        out_t[i] = robot.now()
+        out_odo[i] = est
+        out_cmd_pose[i] = cmd_pose
+        out_qc[i] = q_cmd
+        out_qm[i] = q_meas
+        out_c[i] = touching
+        out_imu[i] = (imu.roll, imu.pitch, imu.yaw)
+        out_lev[i] = lev.offset
+        n_done = i + 1
+        robot.sleep(dt)
+        if on_tick is not None:
+            on_tick(i, robot)
+        if max(abs(imu.roll), abs(imu.pitch)) > abort_tilt_rad:
+            completed, reason = False, f"tilt {math.degrees(max(abs(imu.roll), abs(imu.pitch))):.0f} deg (fell)"
+            break
+    sl = slice(0, n_done)
+    stats = dict(robot.stats) if hasattr(robot, "stats") else {}
+    return ExecutionResult(t=out_t[sl], planned_pose=np.array(plan.body_pose[sl]), odometry_pose=out_odo[sl],
+                           commanded_body_pose=out_cmd_pose[sl], q_cmd=out_qc[sl], q_meas=out_qm[sl],
+                           contacts=out_c[sl], imu_rpy=out_imu[sl], leveling_offset=out_lev[sl],
+                           ik_clipped_ticks=clipped, completed=completed, abort_reason=reason, servo_stats=stats,
+                           wall_time_s=time.perf_counter() - wall0)
+
+
+def _to_body(feet_world: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    R = pose_rotation(pose)
+    return (feet_world - pose[:3]) @ R
