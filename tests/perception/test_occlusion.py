@@ -1,0 +1,93 @@
+import math
+
+import numpy as np
+import pytest
+from occlusion_reference import naive_infer, naive_shadows
+
+from quadnav.errors import InvalidInput
+from quadnav.perception.occlusion import infer_occlusion, shadow_sweep
+from quadnav.types import HeightMap
+
+
+def random_map(rng, n, m):
+    e = np.where(rng.random((n, m)) < 0.15, rng.uniform(0.0, 0.5, (n, m)), rng.normal(0, 0.005, (n, m)))
+    e[rng.random((n, m)) < 0.1] = np.nan
+    return e.astype(np.float32)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_polar_sweep_equals_the_naive_wedge_algorithm(seed):
+    rng = np.random.default_rng(seed)
+    n, m = rng.integers(6, 15, 2)
+    e = random_map(rng, n, m)
+    res = 0.1
+    origin = (-0.5 * n * res, -0.5 * m * res)
+    # sensor anywhere in the map (also far off-centre: spans then wrap around +-pi)
+    sensor = (rng.uniform(origin[0], -origin[0]), rng.uniform(origin[1], -origin[1]))
+    cam_h = 0.3
+    sh, ss, _ = shadow_sweep(e, resolution=res, origin=origin, sensor_xy=sensor, occluder_height_m=0.03,
+                             camera_height_m=cam_h)
+    shr, ssr, _ = naive_shadows(e, res, origin, sensor, 0.03, cam_h)
+    np.testing.assert_array_equal(sh, shr)
+    np.testing.assert_allclose(ss, ssr, rtol=1e-12)
+    hm = HeightMap({"elevation": e, "observed": np.isfinite(e)}, res, origin, sensor_xy=sensor)
+    for mode in ("polar", "ray"):
+        out = infer_occlusion(hm, mode=mode, occluder_height_m=0.03, camera_height_m=cam_h)
+        shadowed, new = naive_infer(e, res, origin, sensor, 0.03, mode, cam_h)
+        np.testing.assert_array_equal(out["shadowed"], shadowed)
+        np.testing.assert_array_equal(out["elevation"], new)
+        np.testing.assert_array_equal(out["unknown"], ~np.isfinite(e) | shadowed)
+
+
+def box_map(n=40, res=0.05, box=(28, 31, 18, 22), height=0.2):
+    e = np.zeros((n, n), np.float32)
+    e[box[0]:box[1], box[2]:box[3]] = height
+    origin = (-n * res / 2, -n * res / 2)
+    return HeightMap({"elevation": e, "observed": np.ones_like(e, bool)}, res, origin, sensor_xy=(0.0, 0.0))
+
+
+def test_cells_behind_a_box_are_unknown_and_raised_cells_in_front_are_not():
+    hm = box_map()
+    out = infer_occlusion(hm, mode="polar")
+    sh = out["shadowed"]
+    # straight behind the box (x beyond it, y within it): shadowed and raised to its height
+    assert sh[31:, 19:21].all()
+    assert np.all(out["elevation"][31:, 19:21] == pytest.approx(0.2))
+    # in front of it (between the sensor and the box) nothing changes: the DESIGN.md correction
+    assert not sh[:28, :].any()
+    assert out["unknown"][sh].all() and not out["unknown"][~sh].any()
+    # the paper's literal wedge also covers the cells in front of the obstacle
+    shr, _, _ = naive_shadows(hm["elevation"], hm.resolution, hm.origin, hm.sensor_xy, 0.03, behind_only=False)
+    front = np.isfinite(shr[21:28, 19:21])
+    assert front.any()  # what we do not do
+
+
+def test_ray_mode_shadow_length_follows_the_camera_height():
+    hm = box_map(n=80, res=0.05, box=(50, 52, 38, 42), height=0.1)  # box 0.5 m ahead, 10 cm high
+    cam_h = 0.25
+    out = infer_occlusion(hm, mode="ray", camera_height_m=cam_h)
+    r_o = 0.5 + 0.025  # near edge cell centre range ~0.525..0.575 (far row)
+    # the sight line over a 10 cm box from 25 cm reaches the floor at r_o * h / (h - H) ~ 0.96 m
+    x_centres = hm.origin[0] + (np.arange(80) + 0.5) * hm.resolution
+    col = out["shadowed"][:, 40]
+    shadow_x = x_centres[col]
+    assert shadow_x.min() > 0.55 and 0.85 < shadow_x.max() < 1.05
+    polar = infer_occlusion(hm, mode="polar")
+    assert polar["shadowed"][:, 40].sum() > col.sum()  # the paper's rule shadows to the map edge
+    assert x_centres[polar["shadowed"][:, 40]].max() > 1.9
+    assert r_o > 0
+
+
+def test_none_mode_and_bad_input():
+    hm = box_map()
+    out = infer_occlusion(hm, mode="none")
+    assert not out["shadowed"].any()
+    with pytest.raises(InvalidInput, match="mode"):
+        infer_occlusion(hm, mode="wedge")
+    with pytest.raises(InvalidInput, match="camera_height_m"):
+        infer_occlusion(hm, mode="ray")
+    with pytest.raises(InvalidInput, match="float"):
+        shadow_sweep(np.zeros((3, 3), np.int32), resolution=0.1, origin=(0, 0), sensor_xy=(0, 0))
+    with pytest.raises(InvalidInput, match="resolution"):
+        shadow_sweep(np.zeros((3, 3)), resolution=-1.0, origin=(0, 0), sensor_xy=(0, 0))
+    assert math.isfinite(hm.resolution)

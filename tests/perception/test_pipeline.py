@@ -1,0 +1,207 @@
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scenes import FLOOR_Z, robot_frames
+
+from quadnav.config import PerceptionConfig
+from quadnav.drivers.base import RangeReading
+from quadnav.errors import InvalidInput
+from quadnav.geometry.transforms import CameraMount, make_transform, rpy_to_matrix
+from quadnav.perception.pipeline import PERCEIVE_DEFAULTS, Perception, perceive, perceive_from_config
+from quadnav.types import CameraIntrinsics, DepthFrame, HeightMap
+
+BOX_A = (1.0, 1.3, -0.2, 0.2, 0.10)  # xmin, xmax, ymin, ymax, height above floor
+BOX_B = (0.7, 0.9, 0.6, 0.9, 0.18)
+
+
+def as_boxes(*bs):
+    return [(b[0], b[1], b[2], b[3], FLOOR_Z, FLOOR_Z + b[4]) for b in bs]
+
+
+def footprint(hm, b, grow=0):
+    xs, ys = hm.cell_centers()
+    r = hm.resolution
+    gx = (xs > b[0] - grow * r) & (xs < b[1] + grow * r)
+    gy = (ys > b[2] - grow * r) & (ys < b[3] + grow * r)
+    return gx[:, None] & gy[None, :]
+
+
+@pytest.fixture(scope="module")
+def boxes_result():
+    return perceive(robot_frames(as_boxes(BOX_A, BOX_B)))
+
+
+def test_boxes_appear_where_they_are_within_one_cell_and_1cm(boxes_result):
+    hm = boxes_result.heightmap
+    e = hm["elevation"]
+    for b in (BOX_A, BOX_B):
+        inside = footprint(hm, b)
+        seen = inside & hm["observed"]
+        assert seen.sum() >= 0.5 * inside.sum()
+        assert np.all(np.abs(e[seen] - b[4]) < 0.01)
+    tall = hm["observed"] & ~hm["shadowed"] & (e > 0.03)
+    allowed = footprint(hm, BOX_A, grow=1) | footprint(hm, BOX_B, grow=1)
+    assert not (tall & ~allowed).any()  # nothing raised more than one cell away from a box
+    assert hm.meta["floor_z_m"] == pytest.approx(FLOOR_Z, abs=0.005)
+
+
+def test_cells_behind_a_box_are_unknown(boxes_result):
+    hm = boxes_result.heightmap
+    xs, ys = hm.cell_centers()
+    behind = (xs[:, None] > 1.45) & (xs[:, None] < 2.2) & (np.abs(ys[None, :]) < 0.08)
+    assert hm["unknown"][behind].all() and hm["shadowed"][behind].all()
+    assert not hm["walkable"][behind].any() and not hm["walls"][behind].any()
+    # the floor between the robot and the box is known, flat and walkable
+    front = (xs[:, None] > 0.5) & (xs[:, None] < 0.9) & (np.abs(ys[None, :]) < 0.15)
+    assert hm["walkable"][front].all() and np.all(np.abs(hm["elevation"][front]) < 0.005)
+
+
+def test_flat_floor_is_flat_walkable_and_has_no_walls():
+    res = perceive(robot_frames([], noise=True))
+    hm = res.heightmap
+    xs, ys = hm.cell_centers()
+    near = np.hypot(xs[:, None] - 0.12, ys[None, :]) < 2.0
+    e = hm["elevation"][near & hm["observed"]]
+    assert e.size > 1500 and np.sqrt(np.mean(e**2)) < 0.01
+    assert not hm["walls"].any()
+    for g in res.grounds:
+        assert abs(g.camera_height_m - 0.25) < 0.01 and abs(math.degrees(g.pitch_rad) - 20.0) < 0.5
+
+
+def test_a_5cm_step_is_a_wall_and_the_floor_around_it_is_not():
+    step = (1.0, 1.8, -0.6, 0.6, 0.05)  # a 5 cm platform 1 m ahead
+    res = perceive(robot_frames(as_boxes(step), pans_deg=(0.0,)), max_step_m=0.04)
+    hm = res.heightmap
+    xs, ys = hm.cell_centers()
+    lane = np.abs(ys) < 0.3
+    edge_row = int(np.argmin(np.abs(xs - 1.025)))
+    assert hm["walls"][edge_row, lane].all()
+    floor_rows = (xs > 0.45) & (xs < 0.95)
+    top_rows = (xs > 1.1) & (xs < 1.6)
+    assert not hm["walls"][np.ix_(floor_rows, lane)].any()
+    assert not hm["walls"][np.ix_(top_rows, lane)].any()
+    assert hm["walkable"][np.ix_(floor_rows, lane)].all()
+    np.testing.assert_allclose(hm["elevation"][np.ix_(top_rows, lane)], 0.05, atol=0.01)
+
+
+def test_noisy_views_detect_5cm_obstacles_without_false_walls():
+    obstacles = [(0.8, 0.95, -0.5, -0.35, 0.05), (1.5, 1.65, 0.3, 0.45, 0.05), (2.1, 2.25, -0.1, 0.05, 0.05),
+                 (1.0, 1.15, 1.0, 1.15, 0.05)]
+    res = perceive(robot_frames(as_boxes(*obstacles), noise=True, seed=3), max_step_m=0.04)
+    hm = res.heightmap
+    for b in obstacles:
+        cells = footprint(hm, b, grow=1) & hm["observed"]
+        assert np.nanmax(hm["elevation"][cells]) > 0.035, b
+    far = np.ones(hm.shape, bool)
+    for b in obstacles:
+        far &= ~footprint(hm, b, grow=2)
+    xs, ys = hm.cell_centers()
+    near = np.hypot(xs[:, None], ys[None, :]) < 2.5
+    floor = far & near & hm["observed"] & ~hm["shadowed"]
+    assert floor.sum() > 1000 and hm["walls"][floor].mean() < 0.01
+
+
+def test_levelling_with_imu_attitude():
+    roll, pitch = math.radians(5.0), math.radians(-3.0)
+    T_wb = make_transform(rpy_to_matrix(roll, pitch, 0.0))
+    boxes = as_boxes(BOX_A)
+    mount = CameraMount()
+    K = CameraIntrinsics.oakd_400p()
+    from scenes import render_depth
+
+    frames = []
+    for p in (-45.0, 0.0, 45.0):
+        T_bc = mount.T_body_camera(math.radians(p))
+        z = render_depth(K, T_wb @ T_bc, boxes=boxes)  # the world is level, the body is tilted
+        z[z < 0.35] = np.nan
+        frames.append(DepthFrame(z, K, T_bc, pan_rad=math.radians(p)))
+    res = perceive(frames, roll_rad=roll, pitch_rad=pitch)
+    hm = res.heightmap
+    assert all(g.found for g in res.grounds)
+    e = hm["elevation"]
+    seen = footprint(hm, BOX_A) & hm["observed"]
+    assert np.all(np.abs(e[seen] - 0.10) < 0.01)
+    xs, ys = hm.cell_centers()
+    front = (xs[:, None] > 0.5) & (xs[:, None] < 0.9) & (np.abs(ys[None, :]) < 0.5)
+    assert np.all(np.abs(e[front]) < 0.01)
+    unlevelled = perceive(frames)["elevation"] if False else perceive(frames).heightmap["elevation"]
+    assert np.nanmax(np.abs(unlevelled[front])) > 0.02  # without the IMU the floor looks tilted
+
+
+def test_tof_through_the_pipeline():
+    frames = robot_frames([])
+    T_tof = make_transform(None, (0.14, 0.0, 0.08))
+    res = perceive(frames, tof=(RangeReading(0.2, "ok"), T_tof))
+    hm = res.heightmap
+    assert hm["tof_obstacle"].any() and hm["walls"][hm["tof_obstacle"]].all()
+    res2 = perceive(frames, tof=[(RangeReading(0.6, "ok"), T_tof)])
+    assert not res2.heightmap["tof_obstacle"].any()
+    with pytest.raises(InvalidInput, match="tof"):
+        perceive(frames, tof=[0.2])
+
+
+def test_superpixel_policy():
+    frames = robot_frames([], pans_deg=(0.0,), color=True)
+    f = frames[0]
+    rng = np.random.default_rng(0)
+    sparse = f.depth.copy()
+    sparse[rng.random(sparse.shape) < 0.999] = np.nan  # almost no depth: no ground line
+    frame = DepthFrame(sparse, f.intrinsics, f.T_body_camera, color=f.color)
+    never = perceive([frame], superpixels="never")
+    assert not never.grounds[0].found and never.used_superpixels == (False,)
+    always = perceive([frame], superpixels="always")
+    assert always.used_superpixels == (True,)
+    assert always.timings["superpixels"] > 0
+    good = perceive(frames, superpixels="auto")  # a good fit: SLIC is not run
+    assert good.used_superpixels == (False,) and good.timings["superpixels"] == 0.0
+    nocolor = perceive(robot_frames([], pans_deg=(0.0,)), superpixels="always")
+    assert nocolor.used_superpixels == (False,)
+
+
+def test_no_floor_anywhere_is_a_result():
+    frames = robot_frames(as_boxes((0.8, 1.0, -3, 3, 0.6)), pans_deg=(0.0,), floor_z=None)
+    res = perceive(frames)
+    assert not res.grounds[0].found
+    assert res.heightmap.meta["floor_source"] == "lowest"
+
+
+def test_bad_input():
+    f = robot_frames([], pans_deg=(0.0,))[0]
+    with pytest.raises(InvalidInput, match="no views"):
+        perceive([])
+    with pytest.raises(InvalidInput, match="all-invalid"):
+        perceive([DepthFrame(np.full(f.depth.shape, np.nan, np.float32), f.intrinsics, f.T_body_camera)])
+    with pytest.raises(InvalidInput, match="outside"):
+        perceive([DepthFrame(f.depth, f.intrinsics, f.T_body_camera, pan_rad=math.radians(-81))])
+    with pytest.raises(InvalidInput, match="dtype"):
+        DepthFrame(f.depth.astype(np.float64), f.intrinsics, f.T_body_camera)
+    with pytest.raises(InvalidInput, match="does not match"):
+        DepthFrame(f.depth, CameraIntrinsics(400, 400, 100, 100, 200, 200), f.T_body_camera)
+    with pytest.raises(InvalidInput, match="superpixels"):
+        perceive([f], superpixels="sometimes")
+    with pytest.raises(InvalidInput, match="stride"):
+        perceive([f], stride=0)
+    with pytest.raises(InvalidInput, match="occlusion"):
+        perceive([f], occlusion="wedge")
+    with pytest.raises(InvalidInput, match="unknown perception setting"):
+        Perception(voxel_size=0.1)
+
+
+def test_config_names_match_and_the_map_round_trips(tmp_path):
+    cfg = PerceptionConfig()
+    names = {fl.name for fl in dataclasses.fields(cfg)} - {"pan_angles_deg"}
+    assert names == set(PERCEIVE_DEFAULTS)
+    for n in names:
+        assert getattr(cfg, n) == PERCEIVE_DEFAULTS[n], n
+    frames = robot_frames(as_boxes(BOX_A))
+    res = perceive_from_config(frames, dataclasses.replace(cfg, voxel_size_m=0.1, occlusion="ray"))
+    hm = res.heightmap
+    assert hm.resolution == pytest.approx(0.1) and hm.shape == (60, 60)
+    for layer in ("elevation", "unknown", "observed", "shadowed", "walls", "walkable", "tof_obstacle", "density"):
+        assert layer in hm
+    assert set(res.timings) >= {"disparity", "ground", "voxels", "heightmap", "occlusion", "walls", "total"}
+    back = HeightMap.load(hm.save(tmp_path / "m.npz"))
+    np.testing.assert_array_equal(back["elevation"], hm["elevation"])
+    assert back.header()["meta"]["grounds"][0]["found"]
