@@ -205,3 +205,24 @@ def test_kernel_matches_numpy_reference(seed):
         ref = stereo_depth_numpy(z, normal, uniform, *m._kernel_args(k))
         np.testing.assert_array_equal(got, ref)
         assert np.isfinite(got).any() and (~np.isfinite(got)).any()
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_shade_kernel_matches_numpy_reference(minimal, seed):
+    from quadnav.sim._reference import shade_numpy
+    from quadnav.sim.sensors import _shade_args
+
+    model, data = scene(minimal, box=[{"center": [1.5, 0.3], "size": [0.4, 0.6, 0.4], "yaw": 25.0}],
+                        ramp=[{"start": [1.0, -1.5], "angle": 14.0}])
+    rng = np.random.default_rng(seed)
+    k = CameraIntrinsics(fx=80.0, fy=80.0, cx=63.5, cy=39.5, width=128, height=80)
+    T = camera_pose(x=rng.uniform(-0.5, 0.0), y=rng.uniform(-0.3, 0.3), yaw=rng.uniform(-0.5, 0.5),
+                    pitch_down=rng.uniform(0.0, 0.4))
+    rays = cast_rays(model, data, T, k)
+    args = _shade_args(model, rays, seed=seed, light_dir_world=(0.3, -0.2, -0.9), ambient=0.3,
+                       texture_amplitude=0.2, texture_cell_m=0.03, pixel_noise=3.0)
+    got = render_color(model, rays, seed=seed, light_dir_world=(0.3, -0.2, -0.9), ambient=0.3,
+                       texture_amplitude=0.2, texture_cell_m=0.03, pixel_noise=3.0)
+    ref = shade_numpy(*args)
+    np.testing.assert_array_equal(got, ref)
+    assert len(np.unique(rays.geom_id)) >= 3  # sky, floor, box and/or ramp in view

@@ -68,9 +68,57 @@ def stereo_depth_kernel(z_true, normal, uniform, fB, sigma_d, q_step, d_max, min
     return out
 
 
+@njit
+def shade_kernel(depth, gid, normal, rgb_table, R, origin, fx, fy, cx, cy, light, ambient, tex_amp, cell,
+                 seed_mix, noise, sky, out):
+    """Colour of each ray hit: geom colour x Lambert shading x surface-anchored value noise.
+
+    depth (H, W) float32 [m] (optical-axis), gid (H, W) int32 geom ids (-1 none), normal (H, W, 3)
+    float32 world normals, rgb_table (ngeom, 3) float64 in 0-255, R (3, 3) and origin (3,) the
+    camera pose, light (3,) unit direction the light travels, noise (H, W) float32 additive
+    per-pixel intensity noise, sky (3,) colour of misses; out (H, W, 3) uint8.
+    """
+    H, W = depth.shape
+    for v in range(H):
+        for u in range(W):
+            g = gid[v, u]
+            if g < 0:
+                for c in range(3):
+                    out[v, u, c] = np.uint8(min(max(np.floor(sky[c] + noise[v, u] + 0.5), 0.0), 255.0))
+                continue
+            x = (u - cx) / fx
+            y = (v - cy) / fy
+            dx = R[0, 0] * x + R[0, 1] * y + R[0, 2]
+            dy = R[1, 0] * x + R[1, 1] * y + R[1, 2]
+            dz = R[2, 0] * x + R[2, 1] * y + R[2, 2]
+            nx = np.float64(normal[v, u, 0])
+            ny = np.float64(normal[v, u, 1])
+            nz = np.float64(normal[v, u, 2])
+            if nx * dx + ny * dy + nz * dz > 0.0:  # face the camera
+                nx, ny, nz = -nx, -ny, -nz
+            lam = -(nx * light[0] + ny * light[1] + nz * light[2])
+            lam = min(max(lam, 0.0), 1.0)
+            shade = ambient + (1.0 - ambient) * lam
+            z = np.float64(depth[v, u])
+            ix = np.int64(np.floor((origin[0] + z * dx) / cell))
+            iy = np.int64(np.floor((origin[1] + z * dy) / cell))
+            iz = np.int64(np.floor((origin[2] + z * dz) / cell))
+            h = (ix * 73856093) ^ (iy * 19349663) ^ (iz * 83492791) ^ seed_mix
+            h = (h ^ (h >> 13)) * 1274126177
+            tex = np.float64((h >> 16) & 0xFFFF) / 65535.0 * 2.0 - 1.0
+            f = shade * (1.0 + tex_amp * tex)
+            for c in range(3):
+                val = rgb_table[g, c] * f + noise[v, u]
+                out[v, u, c] = np.uint8(min(max(np.floor(val + 0.5), 0.0), 255.0))
+    return out
+
+
 @register_warmup
 def _warmup() -> None:
     z = np.ones((4, 5), np.float32)
     n = np.zeros((4, 5), np.float32)
     stereo_depth_kernel(z, n, n, 33.0, 0.1, 0.125, 95.0, 0.35, 10.0, 0.0, 1.5, True, True, True,
                         np.empty((4, 5), np.float32))
+    g = np.zeros((4, 5), np.int32)
+    shade_kernel(z, g, np.zeros((4, 5, 3), np.float32), np.ones((1, 3)), np.eye(3), np.zeros(3), 1.0, 1.0, 2.0, 2.0,
+                 np.array([0.0, 0.0, -1.0]), 0.3, 0.1, 0.02, 0, n, np.zeros(3), np.empty((4, 5, 3), np.uint8))

@@ -47,3 +47,27 @@ def stereo_depth_numpy(z_true: np.ndarray, normal: np.ndarray, uniform: np.ndarr
         zz = np.where(bad, np.nan, fB / np.where(bad, 1.0, d))
     zz[(zz < min_depth) | (zz > max_depth)] = np.nan
     return zz.astype(np.float32)
+
+
+def shade_numpy(depth: np.ndarray, gid: np.ndarray, normal: np.ndarray, rgb_table: np.ndarray, R: np.ndarray,
+                origin: np.ndarray, fx: float, fy: float, cx: float, cy: float, light: np.ndarray, ambient: float,
+                tex_amp: float, cell: float, seed_mix: int, noise: np.ndarray, sky: np.ndarray) -> np.ndarray:
+    """Vectorised numpy version of :func:`quadnav.sim._kernels.shade_kernel`."""
+    H, W = depth.shape
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1)
+    dirs = rays @ R.T
+    nrm = normal.astype(np.float64)
+    flip = np.sum(nrm * dirs, axis=-1) > 0
+    nrm[flip] *= -1.0
+    shade = ambient + (1.0 - ambient) * np.clip(-(nrm @ light), 0.0, 1.0)
+    p = origin + depth[..., None].astype(np.float64) * dirs
+    with np.errstate(invalid="ignore"):
+        cells = np.floor(np.nan_to_num(p) / cell).astype(np.int64)
+    h = (cells[..., 0] * 73856093) ^ (cells[..., 1] * 19349663) ^ (cells[..., 2] * 83492791) ^ np.int64(seed_mix)
+    h = (h ^ (h >> 13)) * 1274126177
+    tex = ((h >> 16) & 0xFFFF).astype(np.float64) / 65535.0 * 2.0 - 1.0
+    f = shade * (1.0 + tex_amp * tex)
+    col = rgb_table[np.maximum(gid, 0)] * f[..., None] + noise[..., None]
+    col = np.where((gid >= 0)[..., None], col, sky + noise[..., None])
+    return np.clip(np.floor(col + 0.5), 0, 255).astype(np.uint8)

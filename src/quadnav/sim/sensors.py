@@ -22,6 +22,7 @@ to world coordinates. The robot's body is the MuJoCo body named ``base``.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -32,7 +33,7 @@ import numpy as np
 from quadnav.drivers.base import ImuReading, RangeReading
 from quadnav.errors import InvalidInput
 from quadnav.geometry.transforms import CameraMount, make_transform, matrix_to_rpy, wrap_angle
-from quadnav.sim._kernels import stereo_depth_kernel
+from quadnav.sim._kernels import shade_kernel, stereo_depth_kernel
 from quadnav.sim.worlds import TERRAIN_GROUP
 from quadnav.types import CameraIntrinsics, DepthFrame
 
@@ -116,20 +117,26 @@ class RayImage:
         True depth along the optical axis [m]; NaN where the ray hit nothing.
     geom_id : ndarray, shape (H, W), int32
         MuJoCo geom hit by each ray, -1 for none.
-    normal : ndarray, shape (H, W, 3), float32
-        Surface normal at the hit in the world frame (zeros where nothing was hit).
+    normal : ndarray, shape (H, W, 3), float32, or None
+        Surface normal at the hit in the world frame (zeros where nothing was hit); None when
+        not requested.
     T_world_camera : ndarray, shape (4, 4)
         Camera pose used.
-    directions : ndarray, shape (H, W, 3), float64
-        World-frame ray directions, scaled so that their optical-axis component is 1
-        (hit point = camera origin + depth * direction).
+    intrinsics : CameraIntrinsics
     """
 
     depth: np.ndarray
     geom_id: np.ndarray
-    normal: np.ndarray
+    normal: np.ndarray | None
     T_world_camera: np.ndarray
-    directions: np.ndarray
+    intrinsics: CameraIntrinsics
+
+    @property
+    def directions(self) -> np.ndarray:
+        """World-frame ray directions (H, W, 3), scaled so that their optical-axis component is 1
+        (hit point = camera origin + depth * direction)."""
+        H, W = self.depth.shape
+        return (_camera_rays(self.intrinsics) @ self.T_world_camera[:3, :3].T).reshape(H, W, 3)
 
     def points_world(self) -> np.ndarray:
         """Hit points (H, W, 3) [m] in the world frame (NaN where nothing was hit)."""
@@ -137,6 +144,7 @@ class RayImage:
 
 
 _DIR_CACHE: dict[tuple[float, float, float, float, int, int], np.ndarray] = {}
+_WORK = threading.local()
 
 
 def _camera_rays(k: CameraIntrinsics) -> np.ndarray:
@@ -152,9 +160,18 @@ def _camera_rays(k: CameraIntrinsics) -> np.ndarray:
     return d
 
 
+def _work_buffers(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-thread scratch arrays for n rays (reused: large allocations dominate otherwise)."""
+    buf = getattr(_WORK, "buf", None)
+    if buf is None or buf[0].shape[0] != n:
+        buf = (np.empty((n, 3)), np.empty(n, np.int32), np.empty(n), np.empty((n, 3)))
+        _WORK.buf = buf
+    return buf
+
+
 def cast_rays(model: mujoco.MjModel, data: mujoco.MjData, T_world_camera: np.ndarray,
               intrinsics: CameraIntrinsics, *, geomgroup: tuple[int, ...] | None = (TERRAIN_GROUP,),
-              bodyexclude: int = -1, max_range_m: float | None = None) -> RayImage:
+              bodyexclude: int = -1, max_range_m: float | None = None, normals: bool = True) -> RayImage:
     """Cast one ray through every pixel centre (a single :func:`mujoco.mj_multiRay` call).
 
     Parameters
@@ -171,6 +188,8 @@ def cast_rays(model: mujoco.MjModel, data: mujoco.MjData, T_world_camera: np.nda
         A body id whose geoms are ignored (-1 for none).
     max_range_m : float, optional
         Depths beyond this are reported as no hit.
+    normals : bool
+        Also return surface normals (needed by :func:`render_color`).
 
     Returns
     -------
@@ -178,23 +197,26 @@ def cast_rays(model: mujoco.MjModel, data: mujoco.MjData, T_world_camera: np.nda
     """
     T = _check_T("T_world_camera", T_world_camera)
     R, origin = T[:3, :3], np.ascontiguousarray(T[:3, 3])
-    dirs = _camera_rays(intrinsics) @ R.T  # optical-axis component stays 1 after rotation
-    dirs = np.ascontiguousarray(dirs)
-    n = dirs.shape[0]
-    geom = np.empty(n, np.int32)
-    dist = np.empty(n, np.float64)
-    normal = np.empty((n, 3), np.float64)
+    base = _camera_rays(intrinsics)
+    n = base.shape[0]
+    dirs, geom, dist, normal = _work_buffers(n)
+    np.matmul(base, R.T, out=dirs)  # the optical-axis component stays 1 after rotation
     mujoco.mj_multiRay(model, data, origin, dirs.reshape(-1), _group_mask(geomgroup), 1, int(bodyexclude),
-                       geom, dist, normal.reshape(-1), n, mujoco.mjMAXVAL)
-    hit = geom >= 0
+                       geom, dist, normal.reshape(-1) if normals else None, n, mujoco.mjMAXVAL)
+    miss = geom < 0
     if max_range_m is not None:
-        hit &= dist <= max_range_m
-    depth = np.where(hit, dist, np.nan).astype(np.float32)
-    geom[~hit] = -1
-    normal[~hit] = 0.0
+        miss |= dist > max_range_m
+    depth = dist.astype(np.float32)
+    depth[miss] = np.nan
+    gid = geom.copy()
+    gid[miss] = -1
     H, W = intrinsics.shape
-    return RayImage(depth.reshape(H, W), geom.reshape(H, W), normal.astype(np.float32).reshape(H, W, 3), T,
-                    dirs.reshape(H, W, 3))
+    nrm = None
+    if normals:
+        nrm = normal.astype(np.float32)
+        nrm[miss] = 0.0
+        nrm = nrm.reshape(H, W, 3)
+    return RayImage(depth.reshape(H, W), gid.reshape(H, W), nrm, T, intrinsics)
 
 
 def render_depth(model: mujoco.MjModel, data: mujoco.MjData, T_world_camera: np.ndarray,
@@ -225,37 +247,42 @@ def render_color(model: mujoco.MjModel, rays: RayImage, *, seed: int = 0,
     Each pixel takes the ``rgba`` of the geom it hit (from the model), shaded by
     ``ambient + (1 - ambient) * max(0, -n . l)`` for a directional light ``l``. A value-noise
     texture anchored to the surface (cells of ``texture_cell_m``, amplitude
-    ``texture_amplitude``, seeded) and a little per-pixel noise give SLIC something to cluster
-    on, as a real textured scene would. Rays that hit nothing show a pale sky colour.
+    ``texture_amplitude``, seeded) and a little per-pixel intensity noise (``pixel_noise``
+    grey levels) give SLIC something to cluster on, as a real textured scene would. Rays that
+    hit nothing show a pale sky colour.
 
     Returns
     -------
     ndarray, shape (H, W, 3), uint8
         RGB.
     """
+    args = _shade_args(model, rays, seed=seed, light_dir_world=light_dir_world, ambient=ambient,
+                       texture_amplitude=texture_amplitude, texture_cell_m=texture_cell_m, pixel_noise=pixel_noise)
     H, W = rays.depth.shape
-    gid = rays.geom_id
-    hit = gid >= 0
-    rgb = np.broadcast_to(_SKY_RGB, (H, W, 3)).copy()
-    if np.any(hit):
-        base = np.asarray(model.geom_rgba, dtype=np.float64)[gid[hit], :3] * 255.0
-        nrm = rays.normal[hit].astype(np.float64)
-        dirs = rays.directions[hit]
-        flip = np.sum(nrm * dirs, axis=1) > 0  # face the camera
-        nrm[flip] *= -1.0
-        light = np.asarray(light_dir_world, dtype=np.float64)
-        light = light / np.linalg.norm(light)
-        shade = ambient + (1.0 - ambient) * np.clip(-(nrm @ light), 0.0, 1.0)
-        p = rays.points_world()[hit]
-        cells = np.floor(p / texture_cell_m).astype(np.int64)
-        h = (cells[:, 0] * 73856093) ^ (cells[:, 1] * 19349663) ^ (cells[:, 2] * 83492791) ^ (int(seed) * 2654435761)
-        h = (h ^ (h >> 13)) * 1274126177
-        tex = ((h >> 16) & 0xFFFF).astype(np.float64) / 65535.0 * 2.0 - 1.0
-        rgb[hit] = base * (shade * (1.0 + texture_amplitude * tex))[:, None]
-    if pixel_noise > 0:
-        rng = np.random.default_rng(seed)
-        rgb += rng.normal(0.0, pixel_noise, size=rgb.shape)
-    return np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+    return shade_kernel(*args, np.empty((H, W, 3), np.uint8))
+
+
+def _shade_args(model: mujoco.MjModel, rays: RayImage, *, seed: int, light_dir_world: tuple[float, float, float],
+                ambient: float, texture_amplitude: float, texture_cell_m: float, pixel_noise: float) -> tuple:
+    if rays.normal is None:
+        raise InvalidInput("render_color needs a ray cast with normals=True")
+    if not (0 <= ambient <= 1 and texture_cell_m > 0 and pixel_noise >= 0):
+        raise InvalidInput("need 0 <= ambient <= 1, texture_cell_m > 0, pixel_noise >= 0")
+    light = np.asarray(light_dir_world, dtype=np.float64)
+    if light.shape != (3,) or not np.linalg.norm(light) > 0:
+        raise InvalidInput(f"light_dir_world must be a non-zero 3-vector, got {light_dir_world}")
+    k = rays.intrinsics
+    H, W = rays.depth.shape
+    noise = (np.random.default_rng(seed).standard_normal((H, W), dtype=np.float32) * np.float32(pixel_noise)
+             if pixel_noise > 0 else np.zeros((H, W), np.float32))
+    T = rays.T_world_camera
+    seed_mix = (int(seed) * 2654435761) % (1 << 62)
+    return (np.ascontiguousarray(rays.depth, np.float32), np.ascontiguousarray(rays.geom_id, np.int32),
+            np.ascontiguousarray(rays.normal, np.float32),
+            np.ascontiguousarray(np.asarray(model.geom_rgba, dtype=np.float64)[:, :3] * 255.0),
+            np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]), float(k.fx), float(k.fy),
+            float(k.cx), float(k.cy), light / np.linalg.norm(light), float(ambient), float(texture_amplitude),
+            float(texture_cell_m), seed_mix, noise, _SKY_RGB)
 
 
 # --------------------------------------------------------------------------------------------
@@ -595,7 +622,8 @@ class SimDepthCamera:
         model, data, T_wb = self._pose()
         pan_true = self.servo.true_angle() if hasattr(self.servo, "true_angle") else self._reported_pan()
         T_wc = T_wb @ self._T_body_camera_unchecked(pan_true)
-        rays = cast_rays(model, data, T_wc, self.intrinsics, geomgroup=self.geomgroup, max_range_m=self.max_range_m)
+        rays = cast_rays(model, data, T_wc, self.intrinsics, geomgroup=self.geomgroup, max_range_m=self.max_range_m,
+                         normals=self.color)
         self.last_rays = rays
         if self.stereo is not None:
             depth = self.stereo.apply(rays.depth, self.intrinsics, rng=self._rng)
