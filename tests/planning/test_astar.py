@@ -11,7 +11,7 @@ from quadnav.planning.astar import astar_search, paper_exact_search
 from quadnav.planning.goals import border_goal_mask, point_goal_mask
 from quadnav.types import PlanStatus
 
-SETTINGS = settings(max_examples=30, deadline=None, derandomize=True)
+SETTINGS = settings(max_examples=80, deadline=None, derandomize=True)
 
 
 def _random_case(seed, nx=14, ny=12, p_wall=0.15, half_width=0.05):

@@ -407,4 +407,5 @@ def _warmup() -> None:
     gm[5, 5] = True
     for mode in _MODE_CODE:
         astar_search(cm, (0, 0), gm, goal_cell=(5, 5), mode=mode)
+    paper_exact_search(cm, (0, 0), gm, goal_cell=(5, 5))
     K.rdp_mask(np.zeros((3, 2)), 0.1)
