@@ -155,3 +155,21 @@ def test_append_continues_numbering(tmp_path):
     with Telemetry(tmp_path, append=True) as tel:
         tel.event("info", "second")
     assert [r["seq"] for r in read_telemetry(tmp_path)] == [0, 1, 2, 3]
+
+
+def test_clock_stamps_t_sim(tmp_path):
+    class Clk:
+        t = 7.0
+
+        def now(self):
+            return self.t
+
+    clk = Clk()
+    tel = Telemetry(tmp_path, clock=clk)
+    clk.t = 9.5
+    assert tel.event("info", "x")["t_sim"] == 9.5
+    with pytest.raises(InvalidInput):
+        tel.t_sim = 1.0
+    with pytest.raises(InvalidInput):
+        Telemetry(None, clock=object())
+    assert read_telemetry(tmp_path)[0]["t_sim"] == 7.0

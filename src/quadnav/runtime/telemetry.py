@@ -12,8 +12,9 @@ each record at once. Every record has
 ``t_wall``
     Unix time [s] when the record was written;
 ``t_sim``
-    The robot's clock [s] (simulated time in MuJoCo, monotonic time on hardware) as last set
-    with :attr:`Telemetry.t_sim`, or null.
+    The robot's clock [s] (simulated time in MuJoCo, monotonic time on hardware): read from the
+    ``clock`` given to :class:`Telemetry` at each record, or as last set with
+    :attr:`Telemetry.t_sim`, or null.
 
 and the fields of its type:
 
@@ -121,10 +122,15 @@ class Telemetry:
         Append to an existing file instead of truncating it.
     keep : int
         How many recent records :attr:`records` keeps in memory.
+    clock : object with ``now()``, optional
+        The robot's :class:`~quadnav.drivers.base.Clock`; stamps ``t_sim`` on every record.
     """
 
     def __init__(self, path: str | Path | None, *, echo: Callable[[dict[str, Any]], None] | None = None,
-                 append: bool = False, keep: int = 10_000) -> None:
+                 append: bool = False, keep: int = 10_000, clock: Any = None) -> None:
+        if clock is not None and not callable(getattr(clock, "now", None)):
+            raise InvalidInput(f"clock must have a now() method, got {clock!r}")
+        self._clock = clock
         self._lock = threading.Lock()
         self._echo = echo
         self._seq = 0
@@ -150,11 +156,13 @@ class Telemetry:
     # -- time -----------------------------------------------------------------------------------
     @property
     def t_sim(self) -> float | None:
-        """The robot clock stamped on every record [s] (None until set)."""
-        return self._t_sim
+        """The robot clock stamped on every record [s] (None until set, unless a clock was given)."""
+        return float(self._clock.now()) if self._clock is not None else self._t_sim
 
     @t_sim.setter
     def t_sim(self, value: float | None) -> None:
+        if self._clock is not None:
+            raise InvalidInput("t_sim comes from the clock given to Telemetry; it cannot also be set")
         self._t_sim = None if value is None else float(value)
 
     # -- records --------------------------------------------------------------------------------
@@ -163,7 +171,7 @@ class Telemetry:
         if bad:
             raise InvalidInput(f"telemetry field name(s) {sorted(bad)} are reserved")
         with self._lock:
-            rec = {"type": type_, "seq": self._seq, "t_wall": time.time(), "t_sim": self._t_sim, **fields}
+            rec = {"type": type_, "seq": self._seq, "t_wall": time.time(), "t_sim": self.t_sim, **fields}
             line = _dumps(rec)
             if self._fh is not None:
                 if self._fh.closed:
