@@ -233,3 +233,19 @@ def test_cli_writes_path_json_and_png(tmp_path, capsys):
     assert rc == 1 and json.loads(out.read_text())["status"] == "INVALID_GOAL"
     assert "INVALID_GOAL" in capsys.readouterr().out
     assert main(["plan", str(tmp_path / "missing.npz"), "--explore", "--out", str(out)]) == 1
+
+
+def test_plan_from_config_takes_the_walking_width_from_the_robot_profile():
+    from quadnav.robots import load_robot
+
+    robot = load_robot("spotmicro")
+    assert 0.15 * 2 > robot.walking_width_m > 0.15 * 2 * 0.5
+    walls = np.zeros((40, 7), bool)
+    walls[:, 0] = walls[:, 6] = True  # centre line 3 cells = 0.15 m from either wall
+    hm = _hm(walls)
+    cfg = Config().planning
+    assert cfg.robot_half_width_m == pytest.approx(0.15)
+    too_wide = plan_from_config(hm, _xy(2, 3), _xy(37, 3), cfg)
+    assert too_wide.result.status is PlanStatus.INVALID_START
+    fits = plan_from_config(hm, _xy(2, 3), _xy(37, 3), cfg, robot=robot)
+    assert fits.result.ok and fits.check.ok

@@ -290,19 +290,33 @@ def plan_path(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: boo
     return PathPlan(res, simplified, bz, chk)
 
 
-def plan_from_config(heightmap: HeightMap | CostMap, start_xy, goal_xy, cfg, *, record_expanded: bool = False
-                     ) -> PathPlan:
+def plan_from_config(heightmap: HeightMap | CostMap, start_xy, goal_xy, cfg, *, robot=None,
+                     record_expanded: bool = False) -> PathPlan:
     """:func:`plan_path` with every argument taken from a :class:`~quadnav.config.PlanningConfig`.
 
-    ``goal_xy=None`` means exploration.
+    Parameters
+    ----------
+    heightmap : HeightMap or CostMap
+    start_xy : (float, float)
+        Robot position [m] in the map's frame (``(0, 0)`` for a body-frame scan).
+    goal_xy : (float, float) or None
+        ``None`` means exploration.
+    cfg : PlanningConfig
+    robot : RobotProfile, optional
+        When given, half its ``walking_width_m`` (the paper's inflation) and half its
+        ``walking_length_m`` replace ``cfg.robot_half_width_m`` / ``cfg.robot_half_length_m``
+        (and ``inflation_radius_m`` is raised to at least the half width).
     """
+    half_width, half_length = cfg.robot_half_width_m, cfg.robot_half_length_m
+    if robot is not None:
+        half_width, half_length = 0.5 * float(robot.walking_width_m), 0.5 * float(robot.walking_length_m)
     return plan_path(heightmap, start_xy, goal_xy, explore=goal_xy is None, mode=cfg.mode, heuristic=cfg.heuristic,
                      minkowski_p=cfg.minkowski_p, a=cfg.a, b=cfg.b, c=cfg.c, d=cfg.d,
-                     robot_half_width_m=cfg.robot_half_width_m, inflation_radius_m=cfg.inflation_radius_m,
+                     robot_half_width_m=half_width, inflation_radius_m=max(cfg.inflation_radius_m, half_width),
                      cost_scaling_factor=cfg.cost_scaling_factor, unknown_is_lethal=cfg.unknown_is_lethal,
                      start_policy=cfg.start_policy, goal_policy=cfg.goal_policy,
                      goal_tolerance_m=cfg.goal_tolerance_m, max_expansions=cfg.max_expansions,
                      time_limit_s=cfg.time_limit_s, record_expanded=record_expanded,
                      rdp_epsilon_m=cfg.rdp_epsilon_m, footprint_check=cfg.footprint_check,
-                     footprint=cfg.footprint, robot_half_length_m=cfg.robot_half_length_m,
+                     footprint=cfg.footprint, robot_half_length_m=half_length,
                      max_refinements=cfg.max_refinements)
