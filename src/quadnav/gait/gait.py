@@ -396,6 +396,7 @@ class _Planner:
         self.steps: list[_Step] = []
         self.switches = 0
         self.forced = 0
+        self.unsafe = 0  # footholds on terrain where no flat spot was found (kept at the desired spot)
 
     # ---- time maps of the walking phase (t relative to its start) ----
     def s_of_t(self, t: float | np.ndarray) -> np.ndarray | float:
@@ -468,7 +469,8 @@ class _Planner:
             return np.array([xy[0], xy[1], self.flat_z + self.fr])
         if self.p.terrain_footholds:
             nom = self.nominal[leg]
-            s_chk = [s_land] + ([s_next] if math.isfinite(s_next) else [])
+            # Inside the region at touchdown; a spot further back simply makes the leg step earlier.
+            s_chk = [s_land]
 
             def allowed(c: np.ndarray) -> np.ndarray:
                 ok = np.ones(len(c), bool)
@@ -480,8 +482,9 @@ class _Planner:
                 return ok
 
             ch = choose_foothold(self.terrain, xy, previous_z=prev_z - self.fr, foot_radius_m=self.fr,
-                                 max_step_m=float(self.profile.max_step_m), search_radius_m=0.6 * self.r,
+                                 max_step_m=float(self.profile.max_step_m), search_radius_m=self.r,
                                  allowed=allowed, fallback="desired")
+            self.unsafe += int(not ch.flat)
             return np.array([ch.xyz[0], ch.xyz[1], ch.xyz[2] + self.fr])
         z = float(self.ground(xy)[0])
         if not math.isfinite(z):
@@ -515,23 +518,24 @@ class _Planner:
         gap = self.p.shift_time_s if self.static else 0.0
 
         # Reference leg: on a standing start the candidate with the shortest interval (outside of the turn).
-        if standing:
-            d0 = float(self.s_of_t(self.tsw))
-            best = None
-            for c in CANDIDATE_LEGS:
-                _, e = self.place_exit_rule(c, d0)
-                if best is None or e < best[1] * (1 - _SWITCH_HYSTERESIS):
-                    best = (c, e)
-            ref = best[0]
-            next_s = np.full(4, np.inf)
-            interval = best[1] if math.isfinite(best[1]) else 2 * self.r + d0
-        else:
-            ref = st.reference_leg
-            next_s = np.array(st.next_step_m, dtype=np.float64)
-            interval = st.interval_m if math.isfinite(st.interval_m) else 2 * self.r
+        # A continued plan keeps its reference leg. Every plan starts from rest (the paper's robot
+        # stops to look), so the cycle is re-derived for the new path's start-up either way.
+        d0 = float(self.s_of_t(self.tsw))
+        best = None
+        for c in CANDIDATE_LEGS:
+            _, e = self.place_exit_rule(c, d0)
+            if best is None or e < best[1] * (1 - _SWITCH_HYSTERESIS):
+                best = (c, e)
+        ref = best[0] if standing else st.reference_leg
+        _, e_ref = self.place_exit_rule(ref, d0)
+        next_s = np.full(4, np.inf)
+        interval = e_ref if math.isfinite(e_ref) else 2 * self.r + d0
+        # Standing: feet closer than 5 mm to their start-up footholds stay; continued plans re-stagger
+        # only feet more than 1 cm off (usually none or one).
+        tol = _AT_NOMINAL_M if standing else 0.01
 
         # ---- gait initiation: step in place to the staggered footholds of a steady cycle ----
-        if standing and self.track.length > 0:
+        if self.track.length > 0:
             d0 = float(self.s_of_t(self.tsw))
             fr = _fractions(self.static, ref)
             order = sorted((f, leg) for leg, f in fr.items() if f > 0)
@@ -549,7 +553,7 @@ class _Planner:
                     s_mid = f * interval - 0.5 * (interval - d0)
                     xy = self.track.to_world(s_mid, self.nominal[leg])[0]
                     p1 = self.on_terrain(leg, xy, feet[leg, 2], 0.0, f * interval)
-                    if np.linalg.norm(p1 - feet[leg]) < _AT_NOMINAL_M:
+                    if np.linalg.norm(p1 - feet[leg]) < tol:
                         continue
                     self.add_step(leg, t_lift, feet[leg], p1, 0.0, in_place=True)
                     feet[leg] = p1
@@ -598,12 +602,14 @@ class _Planner:
             is_ref = leg == ref
             if not is_ref and leg in CANDIDATE_LEGS:
                 # Reference-leg switching: compare this leg's interval with the reference leg's next one.
+                # Intervals are compared from touchdown (the stance distance), which makes the choice
+                # depend on the curve only, not on the body speeding up or slowing down in between.
                 _, e_c = self.place_exit_rule(leg, s_land)
-                d_c = e_c - s_l
+                d_c = e_c - s_land
                 s_r1 = max(eff[ref], s_l)
                 s_r1_land = float(self.s_of_t(self.t_of_s(s_r1) + self.tsw))
                 _, e_r = self.place_exit_rule(ref, s_r1_land)
-                d_r = e_r - s_r1
+                d_r = e_r - s_r1_land
                 if math.isfinite(d_c) and d_c < d_r * (1 - _SWITCH_HYSTERESIS):
                     ref = leg
                     is_ref = True
@@ -980,8 +986,10 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     com_local = np.asarray(getattr(profile, "com_xyz", np.zeros(3)), dtype=np.float64)[:2]
     c, sn = np.cos(gyaw), np.sin(gyaw)
     com_base = gxy + np.stack([c * com_local[0] - sn * com_local[1], sn * com_local[0] + c * com_local[1]], -1)
-    d0 = np.asarray(state.body_pose[:2]) - np.asarray(state.gait_pose[:2])
-    dyaw0 = float((state.body_pose[5] - state.gait_pose[2] + math.pi) % (2 * math.pi) - math.pi)
+    # Offset of the robot's actual body from the new track's start (the previous plan's body shift
+    # plus any small mismatch between its end and this path's start): blended out below.
+    d0 = np.asarray(state.body_pose[:2]) - gxy[0]
+    dyaw0 = float((state.body_pose[5] - gyaw[0] + math.pi) % (2 * math.pi) - math.pi)
     knots_t = [0.0]
     knots_d = [d0]
     if p.static:
@@ -1039,6 +1047,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         "reach_radius_m": r,
         "forced_steps": pl.forced,
         "reference_switches": pl.switches,
+        "unsafe_footholds": pl.unsafe,
         "walked_m": float(s[-1]),
         "path_length_m": track.length,
         "phase_times": (t_walk0, res["t_walk1"], t_end),

@@ -104,7 +104,7 @@ class GaitPreset:
 
 PRESETS: dict[str, GaitPreset] = {
     "trot": GaitPreset("trot", speed_mps=0.3, step_height_m=0.04, swing_time_s=0.25, reach_radius_m=0.05,
-                       static=False, accel_mps2=1.0),
+                       static=False, accel_mps2=0.25),
     "crawl": GaitPreset("crawl", speed_mps=0.08, step_height_m=0.035, swing_time_s=0.25, reach_radius_m=0.06,
                         static=True, stability_margin_m=0.02, shift_time_s=0.25, accel_mps2=0.5),
     "rough": GaitPreset("rough", speed_mps=0.05, step_height_m=0.06, swing_time_s=0.35, reach_radius_m=0.055,
