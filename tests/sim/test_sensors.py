@@ -239,3 +239,20 @@ def test_intrinsics_default_is_oakd():
     k = CameraIntrinsics.oakd_400p()
     cam_k = SimDepthCamera.__init__.__kwdefaults__["intrinsics"]
     assert cam_k is None and k.fx == 441.25
+
+
+def test_make_sim_sensors_with_the_robot_profile(minimal, dummy_robot_xml):
+    from quadnav.config import CameraConfig
+    from quadnav.sim.sensors import make_sim_sensors
+
+    profile = pytest.importorskip("quadnav.robots").load_robot("spotmicro")
+    _, model, data = physics_for(minimal(box=[{"center": [0.9, 0.0], "size": [0.2, 1.0, 0.6]}]), dummy_robot_xml)
+    clock = SimClock(physics=(model, data))
+    s = make_sim_sensors((model, data), clock, camera_cfg=CameraConfig(width=320, height=200, cx=159.5, cy=99.5),
+                         profile=profile, seed=9, color=False)
+    assert s.camera.mount == profile.camera_mount and s.pan.limit_rad == profile.camera_mount.pan_limit_rad
+    frame = s.camera.capture()
+    assert frame.depth.shape == (200, 320) and frame.valid_fraction > 0.3
+    r = s.tof.read()
+    assert r.status == "ok" and r.range_m < 0.9  # the box ahead, inside the 1.2 m range
+    assert isinstance(s.imu.read().yaw, float)

@@ -48,7 +48,10 @@ __all__ = [
     "SimDepthCamera",
     "SimTof",
     "SimImu",
+    "SimSensors",
     "body_pose",
+    "intrinsics_from_config",
+    "make_sim_sensors",
 ]
 
 PhysicsSource = Any  # (model, data) | object with .model/.data | Callable[[], (model, data)]
@@ -812,3 +815,62 @@ class SimImu:
         return ImuReading(roll=float(roll + self.attitude_bias[0] + n_att[0]),
                           pitch=float(pitch + self.attitude_bias[1] + n_att[1]), yaw=yaw_meas, yaw_rate=rate,
                           accel=accel, stamp_s=t)
+
+
+# --------------------------------------------------------------------------------------------
+# Factory
+# --------------------------------------------------------------------------------------------
+
+
+def intrinsics_from_config(cfg: Any) -> CameraIntrinsics:
+    """:class:`~quadnav.types.CameraIntrinsics` from a :class:`quadnav.config.CameraConfig`."""
+    return CameraIntrinsics(fx=cfg.fx, fy=cfg.fy, cx=cfg.cx, cy=cfg.cy, width=cfg.width, height=cfg.height,
+                            baseline_m=cfg.baseline_m)
+
+
+@dataclass
+class SimSensors:
+    """The simulated sensor head of one robot: depth camera, pan servo, ToF and IMU."""
+
+    camera: SimDepthCamera
+    pan: SimPanServo
+    tof: SimTof
+    imu: SimImu
+
+
+def make_sim_sensors(physics: PhysicsSource, clock: ClockSource, *, camera_cfg: Any | None = None,
+                     profile: Any | None = None, seed: int = 0, color: bool = True,
+                     base_body: str | None = "base", T_world_body: np.ndarray | None = None) -> SimSensors:
+    """Build the camera, pan servo, ToF and IMU for a simulated robot (factory use).
+
+    Parameters
+    ----------
+    physics, clock :
+        A physics source and a clock (a :class:`quadnav.sim.robot.SimRobot` is both).
+    camera_cfg : CameraConfig, optional
+        Intrinsics and stereo-model settings (default :class:`quadnav.config.CameraConfig`).
+    profile : RobotProfile, optional
+        Supplies ``camera_mount`` and the ``tof`` mount (defaults: :class:`CameraMount`, a ToF
+        on the camera axis).
+    seed : int
+        Every sensor's noise derives from it.
+    color : bool
+        Render colour images with each depth frame.
+    base_body, T_world_body :
+        The robot body, or a fixed pose for a robot-less scene.
+    """
+    if camera_cfg is None:
+        from quadnav.config import CameraConfig
+
+        camera_cfg = CameraConfig()
+    mount = getattr(profile, "camera_mount", None) or CameraMount()
+    tof_mount = getattr(profile, "tof", None)
+    seeds = np.random.SeedSequence(seed).generate_state(4)
+    pan = SimPanServo(clock, limit_rad=mount.pan_limit_rad, seed=int(seeds[0]))
+    camera = SimDepthCamera(physics, clock, servo=pan, mount=mount, intrinsics=intrinsics_from_config(camera_cfg),
+                            stereo=StereoDepthModel.from_config(camera_cfg), base_body=base_body,
+                            T_world_body=T_world_body, color=color, seed=int(seeds[1]))
+    tof = SimTof(physics, clock, servo=pan, mount=mount, tof_mount=tof_mount, base_body=base_body,
+                 T_world_body=T_world_body, seed=int(seeds[2]))
+    imu = SimImu(physics, clock, base_body=base_body, T_world_body=T_world_body, seed=int(seeds[3]))
+    return SimSensors(camera=camera, pan=pan, tof=tof, imu=imu)
