@@ -282,7 +282,9 @@ def ground_from_vdisparity(hist: np.ndarray, intrinsics: CameraIntrinsics, *, st
 
 
 def _horizon_row(slope: float, icpt: float) -> float:
-    return -icpt / slope if slope > 1e-12 else -math.inf
+    """Row where the floor line reaches zero disparity (clamped to [-1e9, 1e9]; -1e9 for a level floor line)."""
+    v = -icpt / slope if slope > 1e-12 else -1e9
+    return min(max(v, -1e9), 1e9)
 
 
 def height_above_ground(disparity: np.ndarray, ground: GroundPlane, intrinsics: CameraIntrinsics, *,
