@@ -172,7 +172,7 @@ def _costmap(quick: bool):
 def _corner_lengths(quick: bool) -> dict:
     import pyastar2d
 
-    out = []
+    out, cuts = [], []
     for seed in range(3 if quick else 10):
         cm = _cm(seed)
         ours = plan(cm, _xy(cm, C0), _xy(cm, C1), mode="plain", heuristic="octile", goal_tolerance_m=0.0)
@@ -180,22 +180,25 @@ def _corner_lengths(quick: bool) -> dict:
         if not ours.ok or p is None:
             continue
         theirs = float(np.hypot(*np.diff(p, axis=0).T).sum() * RES)
+        diag = np.abs(np.diff(p, axis=0)).sum(axis=1) == 2
+        a, b = p[:-1][diag], p[1:][diag]
+        infl = np.asarray(cm.inflated)
+        cuts.append(int((infl[a[:, 0], b[:, 1]] | infl[b[:, 0], a[:, 1]]).sum()))
         out.append((ours.length_m, theirs))
     ours_l, theirs_l = np.array(out).T
     return {"maps": len(out), "plain_length_m_mean": float(ours_l.mean()),
             "pyastar2d_length_m_mean": float(theirs_l.mean()),
             "pyastar2d_longer_by_pct_mean": float(100 * np.mean(theirs_l / ours_l - 1)),
             "pyastar2d_longer_by_pct_max": float(100 * np.max(theirs_l / ours_l - 1)),
-            "plain_never_longer": bool(np.all(ours_l <= theirs_l + 1e-9))}
+            "plain_never_longer": bool(np.all(ours_l <= theirs_l + 1e-9)),
+            "pyastar2d_corner_cuts_per_path_mean": float(np.mean(cuts)),
+            "note": "pyastar2d charges a diagonal like a straight step and lets diagonals squeeze between two "
+                    "blocked cells; quadnav never cuts a corner, so on rare maps pyastar2d's path is shorter"}
 
 
-@report("planning.paper_vs_exact",
-        description="over seeded random maps: how often and by how much mode 'paper' is suboptimal on its own "
-                    "objective vs 'paper_exact', and the minimum clearance each mode keeps")
-def _paper_vs_exact(quick: bool) -> dict:
-    n_maps = 10 if quick else 40
-    weights = dict(a=1.0, b=1.0, c=0.5, d=2.0)
-    gaps, clear = [], {m: [] for m in ("plain", "additive", "paper", "paper_exact")}
+def _paper_vs_exact_one(n_maps: int, weights: dict) -> dict:
+    gaps, abs_gaps = [], []
+    clear = {m: [] for m in ("plain", "additive", "paper", "paper_exact")}
     times = {m: [] for m in clear}
     sub = 0
     for seed in range(n_maps):
@@ -210,6 +213,7 @@ def _paper_vs_exact(quick: bool) -> dict:
             continue
         jp, je = res["paper"].cost_terms["paper_objective"], res["paper_exact"].cost_terms["paper_objective"]
         gap = jp - je
+        abs_gaps.append(gap)
         gaps.append(gap / abs(je) if je else gap)
         sub += gap > 1e-9
         for m in clear:
@@ -218,9 +222,20 @@ def _paper_vs_exact(quick: bool) -> dict:
     return {
         "maps": len(gaps), "weights": weights,
         "paper_suboptimal_maps": int(sub),
+        "paper_never_better": bool(np.all(np.array(abs_gaps) >= -1e-9)),
+        "paper_gap_abs_mean": float(np.mean(abs_gaps)), "paper_gap_abs_max": float(np.max(abs_gaps)),
         "paper_gap_rel_mean": float(gaps_arr.mean()), "paper_gap_rel_max": float(gaps_arr.max()),
-        "paper_gap_rel_median_when_suboptimal": float(np.median(gaps_arr[gaps_arr > 1e-9])) if sub else 0.0,
         "min_clearance_m_mean": {m: float(statistics.fmean(v)) for m, v in clear.items()},
         "min_clearance_m_min": {m: float(min(v)) for m, v in clear.items()},
         "median_time_ms": {m: 1e3 * float(statistics.median(v)) for m, v in times.items()},
     }
+
+
+@report("planning.paper_vs_exact",
+        description="over seeded random 200x200 maps, corner to corner: how often and by how much mode 'paper' is "
+                    "suboptimal on its own objective a*g - c*f + d*k vs 'paper_exact', and the minimum clearance "
+                    "each mode keeps; default weights and a strong clearance weight")
+def _paper_vs_exact(quick: bool) -> dict:
+    n_maps = 10 if quick else 40
+    return {"default_weights": _paper_vs_exact_one(n_maps, dict(a=1.0, b=1.0, c=0.5, d=2.0)),
+            "strong_clearance": _paper_vs_exact_one(n_maps, dict(a=1.0, b=1.0, c=5.0, d=2.0))}
