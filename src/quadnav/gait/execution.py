@@ -351,7 +351,8 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
     servo_lag_s : float
         Tracking lag of a servo beyond its latency [s].
     on_tick : callable, optional
-        ``on_tick(i, robot)`` after each tick (evaluators sample ground truth here).
+        ``on_tick(i, robot)`` after each tick (evaluators sample ground truth here); a truthy
+        return value stops the plan there (``completed=False``), e.g. for a ToF safety stop.
 
     Returns
     -------
@@ -442,8 +443,9 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
         out_lev[i] = lev.offset
         n_done = i + 1
         robot.sleep(dt)
-        if on_tick is not None:
-            on_tick(i, robot)
+        if on_tick is not None and on_tick(i, robot):
+            completed, reason = False, "stopped by on_tick"
+            break
         if max(abs(imu.roll), abs(imu.pitch)) > abort_tilt_rad:
             completed, reason = False, f"tilt {math.degrees(max(abs(imu.roll), abs(imu.pitch))):.0f} deg (fell)"
             break
