@@ -15,7 +15,9 @@ DUMMY_ROBOT = """
   <worldbody>
     <body name="base" pos="0 0 0.2">
       <freejoint name="root"/>
-      <geom name="torso" type="box" size=".12 .06 .03" mass="1" group="1"/>
+      <!-- principal axes rotated against the body frame, as real robots' often are -->
+      <inertial pos="0 0 0" quat="0.7071068 0 0.7071068 0" mass="1" diaginertia="0.0015 0.005 0.006"/>
+      <geom name="torso" type="box" size=".12 .06 .03" mass="0" group="1"/>
       <body name="leg" pos="0.1 0 -0.05">
         <joint name="j1" axis="0 1 0"/>
         <geom name="shin" type="capsule" fromto="0 0 0 0 0 -0.12" size="0.01" mass="0.1"/>

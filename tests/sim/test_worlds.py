@@ -198,3 +198,28 @@ def test_random_world_differs_between_seeds_and_places_boxes():
     a, b = random_world(1), random_world(2)
     assert a.boxes != b.boxes
     assert len(a.boxes) >= 2 + 4  # two walls + most of the requested boxes
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(yaw=st.floats(-180, 180), angle=st.floats(3, 40), steps=st.integers(1, 4), down=st.booleans(),
+       box_yaw=st.floats(-90, 90), seed=st.integers(0, 1000))
+def test_height_at_equals_mujoco_geometry_for_any_orientation(yaw, angle, steps, down, box_yaw, seed):
+    """Property: the analytic terrain height is what a vertical MuJoCo ray hits, for rotated
+    boxes, stairs and ramps of any yaw and incline."""
+    w = parse_world({
+        "robot": {"start": [-3.0, -3.0, 0.0]}, "goal": {"position": [3.0, 3.0]},
+        "box": [{"center": [0.0, 2.0], "size": [0.5, 0.3, 0.4], "yaw": box_yaw, "base_z": 0.1}],
+        "stairs": [{"start": [-1.0, 0.0], "yaw": yaw, "steps": steps, "rise": 0.07, "run": 0.2, "width": 0.6,
+                    "top_length": 0.3, "down": down}],
+        "ramp": [{"start": [1.5, -1.0], "yaw": -yaw, "length": 0.8, "width": 0.5, "angle": angle,
+                  "top_length": 0.2}],
+    }, source="prop")
+    model = world_to_spec(w).compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-2.5, 2.5, (150, 2))
+    gid = np.zeros(1, np.int32)
+    hit = np.array([2.0 - mujoco.mj_ray(model, data, np.array([x, y, 2.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1,
+                                        gid) for x, y in pts])
+    np.testing.assert_allclose(w.height_at(pts), hit, atol=1e-6)

@@ -523,7 +523,8 @@ class SimPanServo:
 
     def settled(self) -> bool:
         """True once ``settle_time_s`` has passed since the horn reached the target."""
-        return self._now() >= self._arrival() + self.settle_time_s - 1e-12
+        # 1 ms slack: a physics clock advances in whole time steps
+        return self._now() >= self._arrival() + self.settle_time_s - 1e-3
 
     def time_to_settle(self) -> float:
         """Seconds until :meth:`settled` becomes true (0 if it already is)."""
@@ -787,14 +788,17 @@ class SimImu:
             R = self._pose.T_fixed[:3, :3]
             return np.zeros(3), R.T @ -np.asarray(model.opt.gravity)
         bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self._pose.base_body)
+        # world-oriented results, rotated into the body frame here: MuJoCo's "local" frame of a
+        # body is its inertial (principal-axes) frame, which need not match the body frame
+        R = np.asarray(data.xmat[bid]).reshape(3, 3)
         vel = np.zeros(6)
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, bid, vel, 1)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, bid, vel, 0)
         mujoco.mj_rnePostConstraint(model, data)  # fills cacc (derived quantities only)
         acc = np.zeros(6)
-        mujoco.mj_objectAcceleration(model, data, mujoco.mjtObj.mjOBJ_BODY, bid, acc, 1)
+        mujoco.mj_objectAcceleration(model, data, mujoco.mjtObj.mjOBJ_BODY, bid, acc, 0)
         # cacc includes the gravity offset (the world accelerates up at g), so acc[3:] is the
-        # specific force an accelerometer measures.
-        return vel[:3], acc[3:]
+        # specific force an accelerometer measures (at the body's centre of mass).
+        return R.T @ vel[:3], R.T @ acc[3:]
 
     def read(self) -> ImuReading:
         """One IMU sample."""
