@@ -379,8 +379,14 @@ class SimRobot:
         """Ground truth foot sphere centres in the world, shape (4, 3) [m]."""
         return self.data.site_xpos[self.foot_sites].copy()
 
-    def true_contacts(self) -> list[tuple[int, int, np.ndarray, float]]:
-        """Ground truth contacts involving the robot: (robot geom, other geom, position, normal force)."""
+    def true_contacts(self) -> list[tuple[int, int, np.ndarray, np.ndarray, float]]:
+        """Ground truth contacts involving the robot.
+
+        Returns
+        -------
+        list of (robot geom id, other geom id, position (3,), normal (3,) pointing away from the
+        other geom, normal force [N])
+        """
         d, m = self.data, self.model
         rg = set(int(g) for g in self._robot_geoms)
         out = []
@@ -393,7 +399,9 @@ class SimRobot:
             if g1 in rg or g2 in rg:
                 mine, other = (g1, g2) if g1 in rg else (g2, g1)
                 mujoco.mj_contactForce(m, d, i, f6)
-                out.append((mine, other, c.pos.copy(), float(abs(f6[0]))))
+                # MuJoCo's normal points from geom1 to geom2
+                normal = np.array(c.frame[:3]) * (1.0 if other == g1 else -1.0)
+                out.append((mine, other, c.pos.copy(), normal, float(abs(f6[0]))))
         return out
 
     @property
