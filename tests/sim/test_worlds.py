@@ -223,3 +223,22 @@ def test_height_at_equals_mujoco_geometry_for_any_orientation(yaw, angle, steps,
     hit = np.array([2.0 - mujoco.mj_ray(model, data, np.array([x, y, 2.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1,
                                         gid) for x, y in pts])
     np.testing.assert_allclose(w.height_at(pts), hit, atol=1e-6)
+
+
+@settings(max_examples=3, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000))
+def test_random_world_with_terrain_is_feasible_for_a_climbing_robot(seed):
+    w = random_world(seed, n_boxes=5, n_stairs=1, n_ramps=1)
+    assert w == random_world(seed, n_boxes=5, n_stairs=1, n_ramps=1)
+    assert len(w.stairs) == 1 and len(w.ramps) == 1
+    assert all(s.rise <= 0.08 for s in w.stairs) and all(r.angle_rad <= math.radians(15) for r in w.ramps)
+    assert feasible_route(w, max_step_m=0.10, bounds=(-0.6, -1.5, 5.6, 1.5)) is not None
+    model = world_to_spec(w).compile()
+    assert any(model.geom(i).name.startswith("terrain_ramp") for i in range(model.ngeom))
+
+
+def test_random_world_rejects_bad_arguments():
+    with pytest.raises(InvalidWorld, match="random_world"):
+        random_world(0, n_boxes=-1)
+    with pytest.raises(InvalidWorld, match="random_world"):
+        random_world(0, width=0.3)

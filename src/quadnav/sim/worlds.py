@@ -850,27 +850,32 @@ def feasible_route(world: World, *, robot_width_m: float = 0.30, margin_m: float
 
 def random_world(seed: int, *, n_boxes: int = 8, length: float = 5.0, width: float = 3.0,
                  box_size_range: tuple[float, float] = (0.2, 0.6), box_height_range: tuple[float, float] = (0.15, 0.5),
-                 walls: bool = True, start_clearance_m: float = 0.5, goal_clearance_m: float = 0.4,
-                 robot_width_m: float = 0.30, margin_m: float = 0.05, max_attempts: int = 400) -> World:
+                 walls: bool = True, n_stairs: int = 0, n_ramps: int = 0, start_clearance_m: float = 0.5,
+                 goal_clearance_m: float = 0.4, robot_width_m: float = 0.30, margin_m: float = 0.05,
+                 max_step_m: float = 0.10, max_attempts: int = 400) -> World:
     """A cluttered course with a guaranteed feasible route (deterministic per ``seed``).
 
-    The robot starts at the origin facing +x; the goal is at ``(length, 0)``. Boxes of random
-    size, yaw and position are dropped one at a time in ``[start_clearance_m, length]`` x
-    ``[-width/2, width/2]``; a box is kept only if it stays ``start_clearance_m`` from the start
-    and ``goal_clearance_m`` from the goal and :func:`feasible_route` still finds a route for a
-    robot ``robot_width_m`` wide (plus ``margin_m`` each side) inside the course. With
-    ``walls`` the course is closed by thin side walls (boxes) at ``y = +-width/2``.
+    The robot starts at the origin facing +x; the goal is at ``(length, 0)``. First
+    ``n_stairs`` flights (1-3 steps of 5-8 cm up, a landing and down again) and ``n_ramps``
+    ramps (5-15 deg) are placed across the course, then boxes of random size, yaw and position
+    are dropped one at a time in ``[start_clearance_m, length]`` x ``[-width/2, width/2]``.
+    Every object is kept only if it stays ``start_clearance_m`` from the start and
+    ``goal_clearance_m`` from the goal and :func:`feasible_route` still finds a route inside the
+    course for a robot ``robot_width_m`` wide (plus ``margin_m`` each side) that climbs steps of
+    at most ``max_step_m``. With ``walls`` the course is closed by thin side walls (boxes) at
+    ``y = +-width/2``.
 
     Returns
     -------
     World
         Up to ``n_boxes`` boxes (fewer if ``max_attempts`` placements could not keep a route).
     """
-    if n_boxes < 0 or length <= 1.0 or width <= robot_width_m + 2 * margin_m:
-        raise InvalidWorld(f"random_world: need n_boxes >= 0, length > 1 m and width > the robot "
-                           f"(got n_boxes={n_boxes}, length={length}, width={width})")
+    if min(n_boxes, n_stairs, n_ramps) < 0 or length <= 1.0 or width <= robot_width_m + 2 * margin_m:
+        raise InvalidWorld(f"random_world: need n_boxes, n_stairs, n_ramps >= 0, length > 1 m and width > the "
+                           f"robot (got n_boxes={n_boxes}, length={length}, width={width})")
     rng = np.random.default_rng(seed)
     source = f"random_world(seed={seed})"
+    name = f"random-{seed}"
     goal = Goal(position=(float(length), 0.0), tolerance=0.3)
     fixed: list[Box] = []
     if walls:
@@ -879,9 +884,47 @@ def random_world(seed: int, *, n_boxes: int = 8, length: float = 5.0, width: flo
             fixed.append(Box(center=(length / 2, side * (width / 2 + 0.05)), size=(wall_len, 0.1, 0.4),
                              rgba=(0.80, 0.80, 0.78, 1.0)))
     course = (-0.6, -width / 2, length + 0.6, width / 2)
-    boxes: list[Box] = []
     start_pt = shapely.Point(0.0, 0.0)
     goal_pt = shapely.Point(*goal.position)  # type: ignore[misc]
+
+    def r4(x: float) -> float:
+        return round(float(x), 4)
+
+    def keeps_route(w: World, footprints: list[Polygon]) -> bool:
+        for foot in footprints:
+            if foot.distance(start_pt) < start_clearance_m + ROBOT_FOOTPRINT_M[0] / 2:
+                return False
+            if foot.distance(goal_pt) < goal_clearance_m:
+                return False
+        return feasible_route(w, robot_width_m=robot_width_m, margin_m=margin_m, bounds=course,
+                              max_step_m=max_step_m) is not None
+
+    stairs: list[Stairs] = []
+    ramps: list[Ramp] = []
+    attempts = 0
+    while (len(stairs) < n_stairs or len(ramps) < n_ramps) and attempts < max_attempts:
+        attempts += 1
+        want_stairs = len(stairs) < n_stairs
+        x0 = rng.uniform(1.0, max(1.0, length - 2.0))
+        y0 = rng.uniform(-max(width / 2 - 0.6, 0.0), max(width / 2 - 0.6, 0.0))
+        yaw = rng.uniform(-math.pi / 6, math.pi / 6)
+        if want_stairs:
+            piece = Stairs(start=(r4(x0), r4(y0)), yaw_rad=float(yaw), steps=int(rng.integers(1, 4)),
+                           rise=r4(rng.uniform(0.05, min(0.08, max_step_m))), run=r4(rng.uniform(0.25, 0.35)),
+                           width=r4(rng.uniform(0.8, min(1.4, width - 0.2))), top_length=r4(rng.uniform(0.3, 0.8)),
+                           down=True)
+            trial = World(name=name, goal=goal, boxes=tuple(fixed), stairs=tuple(stairs + [piece]),
+                          ramps=tuple(ramps), source=source)
+        else:
+            piece = Ramp(start=(r4(x0), r4(y0)), yaw_rad=float(yaw), length=r4(rng.uniform(0.6, 1.2)),
+                         width=r4(rng.uniform(0.8, min(1.2, width - 0.2))),
+                         angle_rad=math.radians(r4(rng.uniform(5.0, 15.0))), top_length=r4(rng.uniform(0.3, 0.6)))
+            trial = World(name=name, goal=goal, boxes=tuple(fixed), stairs=tuple(stairs),
+                          ramps=tuple(ramps + [piece]), source=source)
+        if keeps_route(trial, [trial.terrain_polygons()[-1 if not want_stairs else len(stairs)]]):
+            (stairs if want_stairs else ramps).append(piece)  # type: ignore[arg-type]
+
+    boxes: list[Box] = []
     attempts = 0
     while len(boxes) < n_boxes and attempts < max_attempts:
         attempts += 1
@@ -892,19 +935,14 @@ def random_world(seed: int, *, n_boxes: int = 8, length: float = 5.0, width: flo
         yaw = rng.uniform(-math.pi / 2, math.pi / 2)
         shade = rng.uniform(0.8, 1.1)
         rgba = tuple(min(1.0, c * shade) for c in _BOX_RGBA[:3]) + (1.0,)
-        box = Box(center=(round(float(cx), 4), round(float(cy), 4)),
-                  size=(round(float(sx), 4), round(float(sy), 4), round(float(sz), 4)),
-                  yaw_rad=float(yaw), rgba=rgba)  # type: ignore[arg-type]
-        foot = Solid("b", "obstacle", (cx, cy, sz / 2), (sx / 2, sy / 2, sz / 2), yaw).footprint()
-        if foot.distance(start_pt) < start_clearance_m + ROBOT_FOOTPRINT_M[0] / 2:
-            continue
-        if foot.distance(goal_pt) < goal_clearance_m:
-            continue
-        trial = World(name=f"random-{seed}", goal=goal, boxes=tuple(fixed + boxes + [box]), source=source)
-        if feasible_route(trial, robot_width_m=robot_width_m, margin_m=margin_m, bounds=course) is None:
-            continue
-        boxes.append(box)
-    world = World(name=f"random-{seed}", goal=goal, boxes=tuple(fixed + boxes), source=source,
-                  description=f"random course: seed {seed}, {len(boxes)} boxes, {length} x {width} m")
+        box = Box(center=(r4(cx), r4(cy)), size=(r4(sx), r4(sy), r4(sz)), yaw_rad=float(yaw),
+                  rgba=rgba)  # type: ignore[arg-type]
+        trial = World(name=name, goal=goal, boxes=tuple(fixed + boxes + [box]), stairs=tuple(stairs),
+                      ramps=tuple(ramps), source=source)
+        if keeps_route(trial, [trial.obstacle_polygons()[-1]]):
+            boxes.append(box)
+    world = World(name=name, goal=goal, boxes=tuple(fixed + boxes), stairs=tuple(stairs), ramps=tuple(ramps),
+                  source=source, description=f"random course: seed {seed}, {len(boxes)} boxes, {len(stairs)} stairs, "
+                                             f"{len(ramps)} ramps, {length} x {width} m")
     _check_layout(world)
     return world
