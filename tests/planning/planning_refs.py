@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numpy as np
@@ -71,9 +72,46 @@ def ref_heuristic(i, j, gi, gj, heur, p, res, tol, explore, nx, ny):
     return max(h - tol, 0.0)
 
 
+class _HeapqQueue:
+    """The standard library's heapq (ties broken by insertion order): a second, independent queue."""
+
+    def __init__(self):
+        self.items, self.count = [], 0
+
+    def push(self, key, node):
+        heapq.heappush(self.items, (key, self.count, node))
+        self.count += 1
+
+    def pop(self):
+        return heapq.heappop(self.items)[2]
+
+    def __bool__(self):
+        return bool(self.items)
+
+
+class _PortQueue:
+    """A line-by-line port of the kernel's binary heap (identical tie-breaking)."""
+
+    def __init__(self):
+        self.keys, self.nodes = [], []
+
+    def push(self, key, node):
+        _push(self.keys, self.nodes, key, node)
+
+    def pop(self):
+        return _pop(self.keys, self.nodes)
+
+    def __bool__(self):
+        return bool(self.keys)
+
+
 def ref_astar(cm, start, goal_mask, goal_cell=(0, 0), *, explore=False, mode="additive", heuristic="euclidean",
-              p=3.0, a=1.0, b=1.0, c=0.5, d=2.0, tol=0.0, min_clear=-math.inf):
-    """Python A* with the kernel's exact rules. Returns (cells list or None, expansions)."""
+              p=3.0, a=1.0, b=1.0, c=0.5, d=2.0, tol=0.0, min_clear=-math.inf, queue="port"):
+    """Python A* with the kernel's rules. Returns (cells list or None, expansions).
+
+    ``queue="port"`` uses a port of the kernel's heap, so cells and expansions must match the
+    kernel exactly; ``queue="heapq"`` uses :mod:`heapq`, so only optimal costs must match.
+    """
     nx, ny = cm.shape
     blocked = np.asarray(cm.inflated)
     cl = np.asarray(cm.clearance, np.float64)
@@ -85,11 +123,11 @@ def ref_astar(cm, start, goal_mask, goal_cell=(0, 0), *, explore=False, mode="ad
     glen[s], ksum[s], fmin[s] = 0.0, 0.0, cl[s]
     cost[s] = -c * cl[s] if mode == "paper" else 0.0
     parent[s] = None
-    keys, nodes = [], []
-    _push(keys, nodes, cost[s], s[0] * ny + s[1])
+    q = _PortQueue() if queue == "port" else _HeapqQueue()
+    q.push(cost[s], s[0] * ny + s[1])
     expansions = 0
-    while keys:
-        un = _pop(keys, nodes)
+    while q:
+        un = q.pop()
         u = divmod(un, ny)
         if u in closed:
             continue
@@ -122,7 +160,7 @@ def ref_astar(cm, start, goal_mask, goal_cell=(0, 0), *, explore=False, mode="ad
             if nc < cost.get(v, math.inf):
                 cost[v], glen[v], ksum[v], fmin[v], parent[v] = nc, ng, nk, nf, u
                 h = ref_heuristic(v[0], v[1], goal_cell[0], goal_cell[1], heuristic, p, res, tol, explore, nx, ny)
-                _push(keys, nodes, nc + (h if mode == "plain" else b * h), v[0] * ny + v[1])
+                q.push(nc + (h if mode == "plain" else b * h), v[0] * ny + v[1])
     return None, expansions
 
 

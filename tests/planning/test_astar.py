@@ -44,6 +44,25 @@ def test_kernel_matches_python_reference(mode, heuristic):
         assert out.expansions == ref_exp
 
 
+@pytest.mark.parametrize("mode", ["plain", "additive"])
+def test_kernel_cost_matches_a_heapq_reference(mode):
+    for seed in range(10):
+        case = _random_case(seed, nx=20, ny=18)
+        if case is None:
+            continue
+        cm, s, g = case
+        gm = point_goal_mask(cm, g)
+        out = astar_search(cm, s, gm, goal_cell=g, mode=mode, heuristic="octile", a=1.0, b=1.0, c=0.7, d=2.0)
+        ref_cells, _ = ref_astar(cm, s, gm, g, mode=mode, heuristic="octile", a=1.0, b=1.0, c=0.7, d=2.0,
+                                 queue="heapq")
+        assert (ref_cells is None) == (out.status is PlanStatus.NO_PATH)
+        if ref_cells is not None:
+            terms_k, terms_r = path_terms(cm, out.cells), path_terms(cm, np.array(ref_cells))
+            obj = "plain" if mode == "plain" else "additive"
+            assert objective_value(terms_k, obj, a=1.0, c=0.7, d=2.0) == pytest.approx(
+                objective_value(terms_r, obj, a=1.0, c=0.7, d=2.0), rel=1e-12)
+
+
 def test_kernel_matches_reference_in_exploration():
     for seed in range(4):
         cm, s, _ = _random_case(seed, p_wall=0.1)

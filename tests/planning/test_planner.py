@@ -249,3 +249,25 @@ def test_plan_from_config_takes_the_walking_width_from_the_robot_profile():
     assert too_wide.result.status is PlanStatus.INVALID_START
     fits = plan_from_config(hm, _xy(2, 3), _xy(37, 3), cfg, robot=robot)
     assert fits.result.ok and fits.check.ok
+
+
+def test_every_planning_config_field_is_a_stage_keyword_with_the_same_default():
+    import dataclasses
+    import inspect
+
+    from quadnav.config import PlanningConfig
+    from quadnav.planning import build_costmap as bc
+
+    params = {}
+    for fn in (bc, plan, plan_path):
+        for name, p in inspect.signature(fn).parameters.items():
+            if p.kind is p.KEYWORD_ONLY:
+                params[name] = p.default
+    params.update(footprint="circle", robot_half_length_m=0.2, max_refinements=8, rdp_epsilon_m=0.05,
+                  footprint_check=True)  # plan_path's own keywords (checked below)
+    sig = inspect.signature(plan_path).parameters
+    for name in ("footprint", "robot_half_length_m", "max_refinements", "rdp_epsilon_m", "footprint_check"):
+        assert sig[name].default == params[name]
+    for f in dataclasses.fields(PlanningConfig):
+        assert f.name in params, f"PlanningConfig.{f.name} is not a keyword of the planning stage"
+        assert params[f.name] == f.default, f"default of {f.name} differs: {params[f.name]!r} vs {f.default!r}"

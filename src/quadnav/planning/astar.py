@@ -257,10 +257,10 @@ def path_terms(costmap: CostMap, cells: np.ndarray) -> dict[str, float]:
     res = costmap.resolution
     steps = np.diff(cells, axis=0)
     lens = np.where(np.abs(steps).sum(axis=1) == 2, np.sqrt(2.0) * res, res) if len(steps) else np.zeros(0)
-    elev = np.asarray(costmap.elevation, dtype=np.float64)[cells[:, 0], cells[:, 1]]
-    cl = np.asarray(costmap.clearance, dtype=np.float64)[cells[:, 0], cells[:, 1]]
-    pen = (np.zeros(len(cells)) if costmap.penalty is None
-           else np.asarray(costmap.penalty, dtype=np.float64)[cells[:, 0], cells[:, 1]])
+    ii, jj = cells[:, 0], cells[:, 1]
+    elev = costmap.elevation[ii, jj].astype(np.float64)
+    cl = costmap.clearance[ii, jj].astype(np.float64)
+    pen = np.zeros(len(cells)) if costmap.penalty is None else costmap.penalty[ii, jj].astype(np.float64)
     return {"g": float(lens.sum()), "k": float(np.abs(np.diff(elev)).sum()), "f": float(cl.min()),
             "penalty": float((lens * 0.5 * (pen[1:] + pen[:-1])).sum())}
 

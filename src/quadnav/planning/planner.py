@@ -170,6 +170,7 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
         escape_m = float(np.hypot(e[0] - s_cell[0], e[1] - s_cell[1]) * cm.resolution)
 
     msg = []
+    replaced_goal = False
     if escape_m > 0:
         msg.append(f"start {s_cell} is inflated; escaped to {search_start} ({escape_m:.3f} m)")
     if explore:
@@ -192,6 +193,7 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
                 return fail(PlanStatus.INVALID_GOAL, why + "; and no reachable free cell to use instead")
             msg.append(why + f"; using the reachable free cell {new} ({goal_policy})")
             g_cell = new
+            replaced_goal = True
             gmask = np.zeros(cm.shape, bool)
             gmask[new] = True
         h0 = float(np.hypot(g_cell[0] - search_start[0], g_cell[1] - search_start[1]) * cm.resolution)
@@ -199,7 +201,7 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
     budget = dict(max_expansions=int(max_expansions),
                   time_limit_s=None if time_limit_s is None else max(time_limit_s - (time.perf_counter() - t0), 1e-9),
                   record_expanded=record_expanded)
-    tol = 0.0 if explore or gmask.sum() == 1 else goal_tolerance_m
+    tol = 0.0 if explore or replaced_goal else goal_tolerance_m
     if mode == "paper_exact":
         out = paper_exact_search(cm, search_start, gmask, goal_cell=g_cell, explore=explore, a=a, c=c, d=d,
                                  goal_tolerance_m=tol, **budget)
