@@ -61,6 +61,7 @@ class CameraConfig:
     edge_jump_px: float = 1.5
     left_band: bool = True
     noise: bool = True
+    noise_correlation_px: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -226,3 +226,16 @@ def test_shade_kernel_matches_numpy_reference(minimal, seed):
     ref = shade_numpy(*args)
     np.testing.assert_array_equal(got, ref)
     assert len(np.unique(rays.geom_id)) >= 3  # sky, floor, box and/or ramp in view
+
+
+def test_correlated_noise_keeps_sigma_and_correlates_neighbours():
+    z = wall_depth(2.0)
+    expect = 4.0 / (K.fx * K.baseline_m) * 0.15
+    for corr, lo, hi in ((0.0, -0.05, 0.05), (2.0, 0.7, 0.95)):
+        m = StereoDepthModel(dropout_rate=0.0, left_band=False, noise_correlation_px=corr, subpixel_bits=5)
+        meas = m.apply(z, K, rng=1).astype(np.float64)
+        inner = meas[20:-20, 20:-20]
+        assert np.std(inner) == pytest.approx(expect, rel=0.2)
+        e = inner - inner.mean()
+        rho = float(np.mean(e[:, 1:] * e[:, :-1]) / np.var(e))
+        assert lo < rho < hi

@@ -311,6 +311,9 @@ class StereoDepthModel:
       (``u < d``: about 33 px wide at 1 m, at 640x400);
     - drops valid pixels at random at ``dropout_rate``.
 
+    ``noise_correlation_px > 0`` makes the disparity noise spatially correlated (white noise
+    blurred by a Gaussian of that sigma and rescaled to keep ``sigma_disparity_px`` per pixel),
+    as a block matcher's aggregation window does; 0 (default) is independent per pixel.
     ``noise=False`` turns off noise, quantisation and dropout (the geometric invalidations stay).
     Field names and defaults match :class:`quadnav.config.CameraConfig`.
     """
@@ -325,6 +328,7 @@ class StereoDepthModel:
     edge_jump_px: float = 1.5
     left_band: bool = True
     noise: bool = True
+    noise_correlation_px: float = 0.0
 
     def __post_init__(self) -> None:
         if not (0 <= self.min_depth_m < self.max_depth_m):
@@ -337,6 +341,8 @@ class StereoDepthModel:
             raise InvalidInput(f"dropout_rate must be in [0, 1], got {self.dropout_rate}")
         if not self.max_disparity_px > 0 or not self.edge_jump_px > 0:
             raise InvalidInput("max_disparity_px and edge_jump_px must be positive")
+        if not 0 <= self.noise_correlation_px <= 20:
+            raise InvalidInput(f"noise_correlation_px must be in [0, 20], got {self.noise_correlation_px}")
 
     @classmethod
     def from_config(cls, cfg: Any) -> StereoDepthModel:
@@ -380,7 +386,15 @@ class StereoDepthModel:
             zero = np.zeros(shape, np.float32)
             return zero, zero
         g = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        return g.standard_normal(shape, dtype=np.float32), g.random(shape, dtype=np.float32)
+        normal = g.standard_normal(shape, dtype=np.float32)
+        if self.noise_correlation_px > 0:
+            import cv2
+
+            sig = float(self.noise_correlation_px)
+            k = cv2.getGaussianKernel(2 * int(math.ceil(3 * sig)) + 1, sig, cv2.CV_32F)
+            normal = cv2.sepFilter2D(normal, cv2.CV_32F, k, k, borderType=cv2.BORDER_REFLECT)
+            normal /= np.float32(np.sum(k.astype(np.float64) ** 2))  # blurred white noise has var (sum k^2)^2
+        return normal, g.random(shape, dtype=np.float32)
 
     def _kernel_args(self, k: CameraIntrinsics) -> tuple:
         return (float(k.fx * k.baseline_m), float(self.sigma_disparity_px), float(2.0 ** -self.subpixel_bits),
