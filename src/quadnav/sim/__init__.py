@@ -9,6 +9,7 @@
   planning and gait code must never import it).
 """
 
-from quadnav.sim.worlds import World, load_world, parse_world, random_world, world_to_spec
+from quadnav.sim.scene import build_model
+from quadnav.sim.worlds import World, feasible_route, load_world, parse_world, random_world, world_to_spec
 
-__all__ = ["World", "load_world", "parse_world", "random_world", "world_to_spec"]
+__all__ = ["World", "build_model", "feasible_route", "load_world", "parse_world", "random_world", "world_to_spec"]
