@@ -120,6 +120,8 @@ def test_cast_rays_rejects_bad_pose(flat_scene):
         cast_rays(model, data, np.eye(3), K)
     with pytest.raises(InvalidInput, match="shape"):
         StereoDepthModel().apply(np.ones((10, 10), np.float32), K)
+    with pytest.raises(InvalidInput, match="mj_forward"):
+        cast_rays(model, mujoco.MjData(model), camera_pose(), K)
 
 
 def wall_depth(z):

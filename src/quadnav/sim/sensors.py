@@ -97,6 +97,12 @@ def _check_T(name: str, T: np.ndarray) -> np.ndarray:
     return T
 
 
+def _check_forwarded(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Geom poses are only valid after mj_forward / mj_step (a fresh MjData has zero matrices)."""
+    if model.ngeom and not np.any(data.geom_xmat[0]):
+        raise InvalidInput("MjData has no geom poses yet: call mujoco.mj_forward(model, data) (or mj_step) first")
+
+
 def body_pose(model: mujoco.MjModel, data: mujoco.MjData, body: str = "base") -> np.ndarray:
     """Pose ``T_world_body`` (4, 4) of a MuJoCo body from ``data`` (as the simulator knows it)."""
     bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
@@ -199,6 +205,7 @@ def cast_rays(model: mujoco.MjModel, data: mujoco.MjData, T_world_camera: np.nda
     RayImage
     """
     T = _check_T("T_world_camera", T_world_camera)
+    _check_forwarded(model, data)
     R, origin = T[:3, :3], np.ascontiguousarray(T[:3, 3])
     base = _camera_rays(intrinsics)
     n = base.shape[0]
@@ -733,6 +740,7 @@ class SimTof:
     def read(self) -> RangeReading:
         """One range reading [m] along the beam."""
         model, data, T_wb = self._pose()
+        _check_forwarded(model, data)
         T = T_wb @ self._T_body_sensor()
         origin = np.ascontiguousarray(T[:3, 3])
         vec = np.ascontiguousarray(self._dirs @ T[:3, :3].T)
