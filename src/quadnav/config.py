@@ -120,6 +120,7 @@ class PlanningConfig:
     footprint: Literal["circle", "rectangle"] = "circle"
     robot_half_length_m: float = 0.2
     max_refinements: int = 8
+    start_free_radius_m: float = 0.0
 
 
 @dataclass(frozen=True)
