@@ -97,3 +97,21 @@ def test_bad_input_gives_clear_errors():
         build_costmap(_hm(elevation=np.full((4, 4), np.inf, np.float32)))
     with pytest.raises(InvalidInput, match="HeightMap"):
         lethal_mask(np.zeros((3, 3)))
+
+
+def test_known_free_disc_clears_only_unseen_cells_around_the_robot():
+    unknown = np.zeros((20, 20), bool)
+    unknown[:8, :] = True  # the robot's own surroundings were never seen
+    walls = np.zeros((20, 20), bool)
+    walls[3, 3] = True
+    hm = _hm(elevation=np.where(unknown, np.nan, 0.0).astype(np.float32), unknown=unknown, walls=walls)
+    base = build_costmap(hm, robot_half_width_m=0.1, inflation_radius_m=0.3)
+    freed = build_costmap(hm, robot_half_width_m=0.1, inflation_radius_m=0.3, known_free_xy=(0.35, 0.35),
+                          known_free_radius_m=0.25)
+    xs, ys = hm.cell_centers()
+    disc = np.hypot(xs[:, None] - 0.35, ys[None, :] - 0.35) <= 0.25
+    np.testing.assert_array_equal(freed.lethal, base.lethal & ~(disc & unknown & ~walls))
+    assert freed.lethal[3, 3] and base.lethal[3, 3]  # a wall stays a wall
+    np.testing.assert_array_equal(freed.unknown, unknown & ~(disc & ~walls))
+    with pytest.raises(InvalidInput, match="known_free_radius_m"):
+        build_costmap(hm, known_free_xy=(0, 0), known_free_radius_m=-1.0)

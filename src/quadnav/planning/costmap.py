@@ -109,7 +109,8 @@ def inflation_penalty(clearance: np.ndarray, *, robot_half_width_m: float, infla
 
 
 def build_costmap(heightmap: HeightMap, *, robot_half_width_m: float = 0.15, inflation_radius_m: float = 0.55,
-                  cost_scaling_factor: float = 3.0, unknown_is_lethal: bool = True) -> CostMap:
+                  cost_scaling_factor: float = 3.0, unknown_is_lethal: bool = True,
+                  known_free_xy=None, known_free_radius_m: float = 0.0) -> CostMap:
     """Planning cost map from a height map.
 
     Parameters
@@ -125,6 +126,12 @@ def build_costmap(heightmap: HeightMap, *, robot_half_width_m: float = 0.15, inf
         Decay rate of the penalty [1/m] (Nav2's ``cost_scaling_factor``).
     unknown_is_lethal : bool
         See :func:`lethal_mask`.
+    known_free_xy : (float, float), optional
+        Centre [m] of a disc known to be walkable although unseen: the robot stands there
+        (its own cell and the camera's near-field blind zone are never observed).
+    known_free_radius_m : float
+        Radius of that disc [m]; unknown cells (not walls / ToF obstacles) whose centre lies
+        within it are treated as free. 0 (default, the paper's rule) disables it.
 
     Returns
     -------
@@ -148,6 +155,18 @@ def build_costmap(heightmap: HeightMap, *, robot_half_width_m: float = 0.15, inf
         raise InvalidInput(f"inflation_radius_m ({inflation_radius_m}) must be >= robot_half_width_m "
                            f"({robot_half_width_m})")
     lethal, unknown = lethal_mask(heightmap, unknown_is_lethal=unknown_is_lethal)
+    if not (np.isfinite(known_free_radius_m) and known_free_radius_m >= 0):
+        raise InvalidInput(f"known_free_radius_m must be finite and >= 0, got {known_free_radius_m}")
+    if known_free_xy is not None and known_free_radius_m > 0:
+        c = np.asarray(known_free_xy, dtype=np.float64)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise InvalidInput(f"known_free_xy must be 2 finite numbers, got {known_free_xy!r}")
+        xs, ys = heightmap.cell_centers()
+        disc = np.hypot(xs[:, None] - c[0], ys[None, :] - c[1]) <= known_free_radius_m
+        obstacle, _ = lethal_mask(heightmap, unknown_is_lethal=False)
+        clear = disc & unknown & ~obstacle  # real obstacles stay, only "unseen" is cleared
+        lethal = lethal & ~clear
+        unknown = unknown & ~clear
     if lethal.all():
         raise InvalidInput("every cell of the height map is unwalkable (all unknown / NaN or walls)")
     res = float(heightmap.resolution)

@@ -88,15 +88,16 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
          d: float = 2.0, start_policy: str = "escape", goal_policy: str = "error", goal_tolerance_m: float = 0.1,
          max_expansions: int = 1_000_000, time_limit_s: float | None = 1.0, record_expanded: bool = False,
          robot_half_width_m: float = 0.15, inflation_radius_m: float = 0.55, cost_scaling_factor: float = 3.0,
-         unknown_is_lethal: bool = True) -> PlanResult:
+         unknown_is_lethal: bool = True, start_free_radius_m: float = 0.0) -> PlanResult:
     """Plan a grid path with the enhanced A* (paper 4.5.1).
 
     Parameters
     ----------
     grid : HeightMap or CostMap
         A height map is first turned into a cost map with ``robot_half_width_m``,
-        ``inflation_radius_m``, ``cost_scaling_factor`` and ``unknown_is_lethal``
-        (see :func:`~quadnav.planning.costmap.build_costmap`); a cost map is used as is.
+        ``inflation_radius_m``, ``cost_scaling_factor``, ``unknown_is_lethal`` and
+        ``start_free_radius_m`` (see :func:`~quadnav.planning.costmap.build_costmap`); a cost map
+        is used as is and those five arguments are ignored.
     start_xy : (float, float)
         Start [m] in the map's frame.
     goal_xy : (float, float), optional
@@ -106,8 +107,9 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
     mode : {"additive", "paper", "paper_exact", "plain"}
         See :mod:`quadnav.planning.astar`.
     heuristic : {"euclidean", "manhattan", "minkowski", "octile"}
-        The distance ``h`` to the goal (``paper_exact`` always uses Euclidean internally; it
-        does not change its optimum). Exploration uses the distance to the map border.
+        The distance ``h`` to the goal. Exploration uses the distance to the map border;
+        ``paper_exact`` uses its own exact table (``h`` does not change its optimum).
+        ``octile`` is the tightest consistent choice on this grid (fastest for ``additive``).
     minkowski_p : float
         Exponent of the Minkowski distance (>= 1).
     a, b, c, d : float
@@ -115,6 +117,9 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
         ``additive`` mode ``c`` weighs the penalty integral instead of ``-f``.
     start_policy, goal_policy, goal_tolerance_m, max_expansions, time_limit_s
         See the module docstring. ``time_limit_s=None`` means no time limit.
+    start_free_radius_m : float
+        Unknown cells within this radius of the start are treated as free (the robot stands
+        there; its own cells are never seen by its camera). 0 = the paper's rule.
     record_expanded : bool
         Return the expanded cells (for plots).
 
@@ -134,14 +139,15 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
     t0 = time.perf_counter()
     _validate(mode, heuristic, minkowski_p, a, b, c, d, start_policy, goal_policy, max_expansions, time_limit_s,
               goal_tolerance_m)
+    start = _xy(start_xy, "start_xy")
     if isinstance(grid, HeightMap):
         cm = build_costmap(grid, robot_half_width_m=robot_half_width_m, inflation_radius_m=inflation_radius_m,
-                           cost_scaling_factor=cost_scaling_factor, unknown_is_lethal=unknown_is_lethal)
+                           cost_scaling_factor=cost_scaling_factor, unknown_is_lethal=unknown_is_lethal,
+                           known_free_xy=start, known_free_radius_m=start_free_radius_m)
     elif isinstance(grid, CostMap):
         cm = grid
     else:
         raise InvalidInput(f"plan() needs a HeightMap or a CostMap, got {type(grid).__name__}")
-    start = _xy(start_xy, "start_xy")
     if explore and goal_xy is not None:
         raise InvalidInput("give either goal_xy or explore=True, not both")
     if not explore and goal_xy is None:
@@ -260,9 +266,11 @@ def plan_path(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: boo
         grid = build_costmap(grid, robot_half_width_m=half_width,
                              inflation_radius_m=kwargs.pop("inflation_radius_m", 0.55),
                              cost_scaling_factor=kwargs.pop("cost_scaling_factor", 3.0),
-                             unknown_is_lethal=kwargs.pop("unknown_is_lethal", True))
+                             unknown_is_lethal=kwargs.pop("unknown_is_lethal", True),
+                             known_free_xy=_xy(start_xy, "start_xy"),
+                             known_free_radius_m=kwargs.pop("start_free_radius_m", 0.0))
     else:
-        for k in ("inflation_radius_m", "cost_scaling_factor", "unknown_is_lethal"):
+        for k in ("inflation_radius_m", "cost_scaling_factor", "unknown_is_lethal", "start_free_radius_m"):
             kwargs.pop(k, None)
     kwargs.pop("robot_half_width_m", None)
     t0 = time.perf_counter()
@@ -316,6 +324,7 @@ def plan_from_config(heightmap: HeightMap | CostMap, start_xy, goal_xy, cfg, *, 
                      minkowski_p=cfg.minkowski_p, a=cfg.a, b=cfg.b, c=cfg.c, d=cfg.d,
                      robot_half_width_m=half_width, inflation_radius_m=max(cfg.inflation_radius_m, half_width),
                      cost_scaling_factor=cfg.cost_scaling_factor, unknown_is_lethal=cfg.unknown_is_lethal,
+                     start_free_radius_m=cfg.start_free_radius_m,
                      start_policy=cfg.start_policy, goal_policy=cfg.goal_policy,
                      goal_tolerance_m=cfg.goal_tolerance_m, max_expansions=cfg.max_expansions,
                      time_limit_s=cfg.time_limit_s, record_expanded=record_expanded,
