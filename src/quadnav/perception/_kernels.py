@@ -60,6 +60,9 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
     are dropped. ``floor`` (N,) uint8 flags floor points (``Fc`` counts them per voxel).
     """
     nx, ny, nz = D.shape
+    Df = D.reshape(D.size)
+    Gf = G.reshape(G.size)
+    Ff = Fc.reshape(Fc.size)
     inv = 1.0 / w
     for n in range(points.shape[0]):
         px = points[n, 0]
@@ -75,11 +78,13 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
         k = int(fk)
         if i >= nx or j >= ny or k >= nz:
             continue
-        D[i, j, k] += 1
-        if D[i, j, k] == 1 or pz > G[i, j, k]:
-            G[i, j, k] = pz
+        idx = (i * ny + j) * nz + k
+        dn = Df[idx] + 1
+        Df[idx] = dn
+        if dn == 1 or pz > Gf[idx]:
+            Gf[idx] = pz
         if floor[n]:
-            Fc[i, j, k] += 1
+            Ff[idx] += 1
 
 
 @njit
@@ -97,6 +102,10 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
     """
     H, W = depth.shape
     nx, ny, nz = D.shape
+    # flat views: one index computation per point instead of three wrapped 3-D indexings
+    Df = D.reshape(D.size)
+    Gf = G.reshape(G.size)
+    Ff = Fc.reshape(Fc.size)
     inv = 1.0 / w
     r00 = T[0, 0]
     r01 = T[0, 1]
@@ -112,8 +121,9 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
     t2 = T[2, 3]
     for v in range(0, H, stride):
         yn = yn_rows[v]
+        row = depth[v]
         for u in range(0, W, stride):
-            z = depth[v, u]
+            z = row[u]
             if not (z >= min_z and z <= max_z):
                 continue
             xn = xn_cols[u]
@@ -133,16 +143,18 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
             k = int(fk)
             if i >= nx or j >= ny or k >= nz:
                 continue
-            D[i, j, k] += 1
-            if D[i, j, k] == 1 or bz > G[i, j, k]:
-                G[i, j, k] = bz
+            idx = (i * ny + j) * nz + k
+            dn = Df[idx] + 1
+            Df[idx] = dn
+            if dn == 1 or bz > Gf[idx]:
+                Gf[idx] = bz
             if has_floor:
                 vr = cy + fy * (sin_r * xn + cos_r * yn)
                 df = f_slope * vr + f_icpt
                 if df > 0.0:
                     hgt = h_cam - z * (df * h_over_fb)
                     if abs(hgt) <= tol_m + tol_per_m * z:
-                        Fc[i, j, k] += 1
+                        Ff[idx] += 1
 
 
 @njit
@@ -191,6 +203,38 @@ def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_m
             top[i, j] = best
             col_density[i, j] = dens
     return f_sum, f_n
+
+
+@njit
+def band_wls_kernel(hist, step, slope, icpt, band, v_min):
+    """Weighted least-squares sums of the histogram cells within ``band`` px of a line.
+
+    For rows ``v >= v_min`` and bins ``k >= 1`` with ``|k*step - (slope*v + icpt)| <= band``,
+    returns (sw, swv, swd, swvv, swvd) with weights = counts, v = row, d = k*step.
+    """
+    H, n_bins = hist.shape
+    nb = int(math.ceil(band / step))
+    sw = 0.0
+    swv = 0.0
+    swd = 0.0
+    swvv = 0.0
+    swvd = 0.0
+    for v in range(v_min, H):
+        centre = slope * v + icpt
+        kc = int(np.rint(centre / step))
+        for k in range(max(kc - nb, 1), min(kc + nb + 1, n_bins)):
+            c = hist[v, k]
+            if c == 0:
+                continue
+            d = k * step
+            if abs(d - centre) > band:
+                continue
+            sw += c
+            swv += c * v
+            swd += c * d
+            swvv += c * v * v
+            swvd += c * v * d
+    return sw, swv, swd, swvv, swvd
 
 
 @njit
@@ -273,6 +317,7 @@ def _warmup() -> None:
     occupancy_heightmap_kernel(D, G, Fc, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, False,
                                np.zeros((2, 2, 2), np.bool_), np.zeros((2, 2), np.float32),
                                np.zeros((2, 2), np.int32))
+    band_wls_kernel(h, 0.25, 0.1, 0.0, 0.5, 0)
     z = np.zeros(1, np.int64)
     shadow_sweep_kernel(z, np.zeros(1), z, np.zeros(1, np.bool_), z, z - 1, z, z - 1, np.zeros(1),
                         np.zeros(1), 1, np.zeros(1), np.zeros(1))

@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from quadnav.errors import InvalidInput
+from quadnav.perception import _kernels
 from quadnav.perception.disparity import check_image, v_disparity
 from quadnav.types import CameraIntrinsics, GroundPlane
 
@@ -127,34 +128,26 @@ def _check_intrinsics(intrinsics: CameraIntrinsics, shape: tuple[int, int], what
 
 
 def _band_fit(hist: np.ndarray, step: float, slope: float, icpt: float, band_px: float,
-              v_min: int) -> tuple[float, float, int, np.ndarray]:
-    """Weighted least squares of d = a v + b on histogram cells within ``band_px`` of a line."""
-    H, n_bins = hist.shape
-    nb = int(math.ceil(band_px / step))
-    rows = np.arange(v_min, H)
-    centre = (slope * rows + icpt) / step
-    ks = np.rint(centre).astype(np.int64)[:, None] + np.arange(-nb, nb + 1)[None, :]
-    ok = (ks >= 1) & (ks < n_bins)
-    ksc = np.clip(ks, 0, n_bins - 1)
-    w = hist[rows[:, None], ksc].astype(np.float64) * ok
-    dval = ksc * step
-    vv = np.broadcast_to(rows[:, None].astype(np.float64), w.shape)
-    w = w * (np.abs(dval - (slope * vv + icpt)) <= band_px)
-    sw = w.sum()
+              v_min: int) -> tuple[float, float, int]:
+    """Weighted least squares of d = a v + b on histogram cells within ``band_px`` of a line.
+
+    Returns the new (slope, intercept) and the number of pixels in the band. Centred sums keep
+    the normal equations well conditioned.
+    """
+    sw, swv, swd, swvv, swvd = _kernels.band_wls_kernel(hist, step, slope, icpt, band_px, v_min)
     if sw < 3:
-        return slope, icpt, 0, w
-    mv = (w * vv).sum() / sw
-    md = (w * dval).sum() / sw
-    svv = (w * (vv - mv) ** 2).sum()
-    if svv <= 0:
-        return slope, icpt, int(sw), w
-    a = (w * (vv - mv) * (dval - md)).sum() / svv
-    return float(a), float(md - a * mv), int(sw), w
+        return slope, icpt, 0
+    mv, md = swv / sw, swd / sw
+    svv = swvv - sw * mv * mv
+    if svv <= 1e-9 * max(swvv, 1.0):
+        return slope, icpt, int(sw)
+    a = (swvd - sw * mv * md) / svv
+    return float(a), float(md - a * mv), int(sw)
 
 
 def detect_ground(disparity: np.ndarray, intrinsics: CameraIntrinsics, *, roll_rad: float | None = None,
                   step_px: float = 0.25, max_disparity_px: float | None = None,
-                  hough_min_count: int | None = None, hough_threshold: int = 30,
+                  hough_min_count: int | None = None, hough_row_fraction: float = 0.2, hough_threshold: int = 30,
                   hough_theta_deg: float = 1.0, band_px: float = 0.75, refine_iterations: int = 3,
                   min_height_m: float = 0.03, max_height_m: float = 3.0,
                   min_pitch_deg: float = -30.0, max_pitch_deg: float = 50.0,
@@ -184,6 +177,8 @@ def detect_ground(disparity: np.ndarray, intrinsics: CameraIntrinsics, *, roll_r
     hough_min_count : int, optional
         Histogram cells with at least this many pixels vote in the Hough transform
         (default 2 % of the image width).
+    hough_row_fraction : float
+        ... and at least this fraction of their row's largest count.
     hough_threshold : int
         Minimum Hough accumulator votes.
     hough_theta_deg : float
@@ -218,6 +213,7 @@ def detect_ground(disparity: np.ndarray, intrinsics: CameraIntrinsics, *, roll_r
         max_disparity_px = 128.0
     hist = v_disparity(d, step_px=step_px, max_disparity_px=max_disparity_px)
     return ground_from_vdisparity(hist, intrinsics, step_px=step_px, hough_min_count=hough_min_count,
+                                  hough_row_fraction=hough_row_fraction,
                                   hough_threshold=hough_threshold, hough_theta_deg=hough_theta_deg,
                                   band_px=band_px, refine_iterations=refine_iterations,
                                   min_height_m=min_height_m, max_height_m=max_height_m,
@@ -226,7 +222,8 @@ def detect_ground(disparity: np.ndarray, intrinsics: CameraIntrinsics, *, roll_r
 
 
 def ground_from_vdisparity(hist: np.ndarray, intrinsics: CameraIntrinsics, *, step_px: float = 0.25,
-                           hough_min_count: int | None = None, hough_threshold: int = 30,
+                           hough_min_count: int | None = None, hough_row_fraction: float = 0.2,
+                           hough_threshold: int = 30,
                            hough_theta_deg: float = 1.0, band_px: float = 0.75, refine_iterations: int = 3,
                            min_height_m: float = 0.03, max_height_m: float = 3.0,
                            min_pitch_deg: float = -30.0, max_pitch_deg: float = 50.0,
@@ -240,10 +237,15 @@ def ground_from_vdisparity(hist: np.ndarray, intrinsics: CameraIntrinsics, *, st
     none = GroundPlane(found=False, method="none")
     if hough_min_count is None:
         hough_min_count = max(3, int(0.02 * intrinsics.width))
-    binary = ((hist >= hough_min_count) * np.uint8(255)).astype(np.uint8)
+    # a cell votes if it holds enough pixels, absolutely and relative to its row's peak: a floor
+    # row's peak is strong, and the bins its noise spreads into would only slow the Hough down
+    rowmax = hist.max(axis=1, keepdims=True)
+    binary = (((hist >= hough_min_count) & (hist >= hough_row_fraction * rowmax)) * np.uint8(255)).astype(np.uint8)
     if not binary.any():
         return none
-    lines = cv2.HoughLines(binary, 1, math.radians(hough_theta_deg), int(hough_threshold))
+    # only lines whose disparity grows downwards (theta in (90, 180) deg) can be a floor below the camera
+    lines = cv2.HoughLines(binary, 1, math.radians(hough_theta_deg), int(hough_threshold),
+                           min_theta=math.pi / 2, max_theta=math.pi)
     if lines is None:
         return none
     cand = None
@@ -269,7 +271,7 @@ def ground_from_vdisparity(hist: np.ndarray, intrinsics: CameraIntrinsics, *, st
         band = max(2.0, 2.0 * band_px) if it == 0 else band_px
         v_h = _horizon_row(slope, icpt)
         v_min = int(min(max(math.ceil(v_h), 0), H - 1))
-        slope, icpt, n_in, _ = _band_fit(hist, step_px, slope, icpt, band, v_min)
+        slope, icpt, n_in = _band_fit(hist, step_px, slope, icpt, band, v_min)
     h, pitch = ground_from_line(slope, icpt, intrinsics)
     if not (math.isfinite(h) and min_height_m <= h <= max_height_m):
         return none

@@ -30,6 +30,7 @@ instead of O(n^4).
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Literal
 
@@ -63,6 +64,42 @@ def _cell_geometry(shape: tuple[int, int], resolution: float, origin: tuple[floa
     # a cell containing the sensor subtends everything; it never occludes
     contains = (np.abs(dx) <= half) & (np.abs(dy) <= half)
     return r, theta, theta + lo, theta + hi, contains
+
+
+@functools.lru_cache(maxsize=16)
+def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
+                    sensor_xy: tuple[float, float]) -> dict[str, np.ndarray]:
+    """Everything of the sweep that depends only on the map geometry (cached: it rarely changes)."""
+    r, theta, lo, hi, contains = _cell_geometry(shape, resolution, origin, sensor_xy)
+    flat_theta = theta.ravel()
+    sort_b = np.argsort(flat_theta, kind="stable")
+    bearings = flat_theta[sort_b]
+    n = flat_theta.size
+    leaf = np.empty(n, np.int64)
+    leaf[sort_b] = np.arange(n)
+    lo_f, hi_f = lo.ravel(), hi.ravel()
+    lo1 = np.searchsorted(bearings, np.maximum(lo_f, -np.pi), "left").astype(np.int64)
+    hi1 = (np.searchsorted(bearings, np.minimum(hi_f, np.pi), "right") - 1).astype(np.int64)
+    # spans that wrap around +-pi: the part beyond goes to the other end of the bearing order
+    lo2 = np.full(n, 0, np.int64)
+    hi2 = np.full(n, -1, np.int64)
+    wlo = lo_f < -np.pi
+    lo2[wlo] = np.searchsorted(bearings, lo_f[wlo] + 2 * np.pi, "left")
+    hi2[wlo] = n - 1
+    whi = hi_f > np.pi
+    lo2[whi] = 0
+    hi2[whi] = np.searchsorted(bearings, hi_f[whi] - 2 * np.pi, "right") - 1
+    rf = np.ascontiguousarray(r.ravel())
+    order = np.argsort(rf, kind="stable").astype(np.int64)
+    size = 1
+    while size < n:
+        size *= 2
+    out = {"r": r, "rf": rf, "contains": contains, "leaf": leaf, "lo1": lo1, "hi1": hi1, "lo2": lo2, "hi2": hi2,
+           "order": order, "size": size}
+    for v in out.values():
+        if isinstance(v, np.ndarray):
+            v.flags.writeable = False
+    return out
 
 
 def shadow_sweep(elevation: np.ndarray, *, resolution: float, origin: tuple[float, float],
@@ -99,28 +136,12 @@ def shadow_sweep(elevation: np.ndarray, *, resolution: float, origin: tuple[floa
         raise InvalidInput(f"elevation must be float, got dtype {e.dtype}")
     if not (math.isfinite(resolution) and resolution > 0):
         raise InvalidInput(f"resolution must be positive, got {resolution}")
-    r, theta, lo, hi, contains = _cell_geometry(e.shape, resolution, origin, sensor_xy)
+    geo = _sweep_geometry(tuple(e.shape), float(resolution), (float(origin[0]), float(origin[1])),
+                          (float(sensor_xy[0]), float(sensor_xy[1])))
+    r, contains = geo["r"], geo["contains"]
     occl = np.isfinite(e) & (e > occluder_height_m) & ~contains
-    flat_theta = theta.ravel()
-    sort_b = np.argsort(flat_theta, kind="stable")
-    bearings = flat_theta[sort_b]
-    n = flat_theta.size
-    leaf = np.empty(n, np.int64)
-    leaf[sort_b] = np.arange(n)
-    lo_f, hi_f = lo.ravel(), hi.ravel()
-    lo1 = np.searchsorted(bearings, np.maximum(lo_f, -np.pi), "left").astype(np.int64)
-    hi1 = (np.searchsorted(bearings, np.minimum(hi_f, np.pi), "right") - 1).astype(np.int64)
-    # spans that wrap around +-pi: the part beyond goes to the other end of the bearing order
-    lo2 = np.full(n, 0, np.int64)
-    hi2 = np.full(n, -1, np.int64)
-    wlo = lo_f < -np.pi
-    lo2[wlo] = np.searchsorted(bearings, lo_f[wlo] + 2 * np.pi, "left")
-    hi2[wlo] = n - 1
-    whi = hi_f > np.pi
-    lo2[whi] = 0
-    hi2[whi] = np.searchsorted(bearings, hi_f[whi] - 2 * np.pi, "right") - 1
-    rf = r.ravel()
-    order = np.argsort(rf, kind="stable").astype(np.int64)
+    n = r.size
+    rf = geo["rf"]
     heights = np.where(occl, e, 0.0).astype(np.float64).ravel()
     if camera_height_m is not None:
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -128,12 +149,10 @@ def shadow_sweep(elevation: np.ndarray, *, resolution: float, origin: tuple[floa
         slopes[~occl.ravel()] = -np.inf
     else:
         slopes = np.full(n, -np.inf)
-    size = 1
-    while size < n:
-        size *= 2
     sh = np.empty(n)
     ss = np.empty(n)
-    _kernels.shadow_sweep_kernel(order, rf, leaf, occl.ravel(), lo1, hi1, lo2, hi2, heights, slopes, size, sh, ss)
+    _kernels.shadow_sweep_kernel(geo["order"], rf, geo["leaf"], occl.ravel(), geo["lo1"], geo["hi1"], geo["lo2"],
+                                 geo["hi2"], heights, slopes, geo["size"], sh, ss)
     return sh.reshape(e.shape), ss.reshape(e.shape), r
 
 
