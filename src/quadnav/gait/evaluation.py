@@ -10,7 +10,10 @@ then reads ground truth (:class:`quadnav.sim.metrics.WalkRecorder`).
 Rows
     ``trot``, ``crawl``, ``rough``: true speed along the path during the steady walking phase of
     a straight walk (``rough`` on uneven ground of random 0-3 cm tiles, the gait given the true
-    terrain as its map). Success: no fall, no collision, at least 80 % of the path walked.
+    terrain as its map), commanding the paper's speed first and slower ones after a failure
+    (:data:`SPEED_LADDERS_MPS`); the value is the fastest successful run's measured speed. A run
+    succeeds with no fall, no collision and at least 80 % of the path walked; a trial counts as
+    a success only if the paper's speed itself succeeded.
     ``slope``: the steepest ramp (of ``slope_angles_deg``, tried in increasing order) climbed to
     its top without falling. ``stairs``: the highest rise (of ``stair_rises_m``) climbed onto a
     landing (two steps). ``straight``: absolute lateral deviation from the start line after
@@ -40,8 +43,8 @@ from quadnav.sim.metrics import WalkMetrics, WalkRecorder
 from quadnav.sim.robot import DEFAULT_RANDOMIZATION, SimRobot
 from quadnav.types import BezierPath
 
-__all__ = ["ROWS", "PAPER", "RowResult", "GaitEvaluation", "evaluate_gait", "format_table", "run_walk",
-           "straight_path", "uneven_world", "ramp_world", "stairs_world"]
+__all__ = ["ROWS", "PAPER", "SPEED_LADDERS_MPS", "RowResult", "GaitEvaluation", "evaluate_gait", "format_table",
+           "run_walk", "straight_path", "uneven_world", "ramp_world", "stairs_world"]
 
 ROWS: tuple[str, ...] = ("trot", "crawl", "rough", "slope", "stairs", "straight", "turn90", "turn180", "turn360")
 
@@ -56,6 +59,14 @@ PAPER: dict[str, dict[str, Any]] = {
     "turn90": {"label": "Spot turn accuracy 90 deg", "value": 6.0, "unit": "%", "better": "lower"},
     "turn180": {"label": "Spot turn accuracy 180 deg", "value": 6.0, "unit": "%", "better": "lower"},
     "turn360": {"label": "Spot turn accuracy 360 deg", "value": 6.0, "unit": "%", "better": "lower"},
+}
+
+
+#: Speeds tried in the speed rows, from the paper's figure down.
+SPEED_LADDERS_MPS: dict[str, tuple[float, ...]] = {
+    "trot": (0.5, 0.4, 0.3, 0.25, 0.2),
+    "crawl": (0.25, 0.18, 0.12, 0.08),
+    "rough": (0.1, 0.08, 0.06),
 }
 
 
@@ -242,6 +253,7 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
                   walk_distance_m: float = 2.0, straight_distance_m: float = 2.0, straight_gait: str = "crawl",
                   turn_gait: str = "crawl", slope_gait: str = "rough", stairs_gait: str = "rough",
                   speeds_mps: dict[str, float] | None = None,
+                  speed_ladders_mps: dict[str, Sequence[float]] | None = None,
                   slope_angles_deg: Sequence[float] = (8.0, 12.0, 16.0, 20.0),
                   stair_rises_m: Sequence[float] = (0.04, 0.06, 0.08, 0.10, 0.12),
                   progress: Callable[[str], None] | None = None) -> GaitEvaluation:
@@ -263,7 +275,12 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
     straight_gait, turn_gait, slope_gait, stairs_gait : str
         Gaits used for those rows.
     speeds_mps : dict, optional
-        Commanded speed per gait (default: each gait preset's speed).
+        Commanded speed per gait for the straight, turn, slope and stairs rows (default: each gait
+        preset's speed); for the trot/crawl/rough rows a fixed speed instead of the ladder.
+    speed_ladders_mps : dict, optional
+        Commanded speeds tried, fastest first, in the trot/crawl/rough rows (default
+        :data:`SPEED_LADDERS_MPS`): the row's value is the measured speed of the fastest
+        successful run, and a trial counts as a success only when the paper's speed itself worked.
     slope_angles_deg, stair_rises_m : sequence of float
         Ramps and stair rises tried, in increasing order (a trial stops at its first failure).
     progress : callable, optional
@@ -283,6 +300,7 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
     rnd = dict(DEFAULT_RANDOMIZATION if randomize is None else randomize)
     prof = robot if isinstance(robot, RobotProfile) else load_robot(robot)
     speeds = dict(speeds_mps or {})
+    speed_ladders_mps = {**SPEED_LADDERS_MPS, **(speed_ladders_mps or {})}
     wall0 = time.perf_counter()
     out: list[RowResult] = []
     falls = runs = 0
@@ -291,12 +309,14 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
         if progress is not None:
             progress(msg)
 
-    def walk(gait: str, path: BezierPath, world: Any, s: int, ground: Any = None) -> WalkRun:
+    def walk(gait: str, path: BezierPath, world: Any, s: int, ground: Any = None,
+             speed: float | None = None) -> WalkRun:
         nonlocal falls, runs
         terrain = world.height_at if world is not None else None
+        v = speed if speed is not None else speeds.get(gait)
 
         def plan_fn(p: RobotProfile, w: Any):
-            return plan_gait(path, p, gait=gait, speed_mps=speeds.get(gait), terrain=terrain)
+            return plan_gait(path, p, gait=gait, speed_mps=v, terrain=terrain)
 
         run = run_walk(plan_fn, world=world, seed=s, randomize=rnd, profile=prof, ground_height=ground)
         runs += 1
@@ -311,14 +331,24 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
             if row in ("trot", "crawl", "rough"):
                 world = uneven_world(np.random.default_rng(s)) if row == "rough" else None
                 ground = world.height_at if world is not None else None
-                run = walk(row, straight_path(walk_distance_m), world, s, ground)
-                m = run.metrics
-                ok = (not m.fell and m.collision_ticks == 0 and run.completed and not run.error
-                      and m.distance_m >= 0.8 * walk_distance_m)
-                rr.values.append(run.steady_speed_mps)
-                rr.success.append(bool(ok))
-                rr.details.append(run.summary())
-                say(f"{row} trial {k}: {run.steady_speed_mps:.3f} m/s {'ok' if ok else 'FAIL'}")
+                ladder = [speeds[row]] if row in speeds else list(speed_ladders_mps[row])
+                attempts = []
+                best_v, best_ok = float("nan"), False
+                for v_i, v_cmd in enumerate(ladder):
+                    run = walk(row, straight_path(walk_distance_m), world, _trial_seed(seed, row, k, v_i), ground,
+                               speed=v_cmd)
+                    m = run.metrics
+                    ok = (not m.fell and m.collision_ticks == 0 and run.completed and not run.error
+                          and m.distance_m >= 0.8 * walk_distance_m)
+                    attempts.append({"commanded_mps": v_cmd, "ok": bool(ok), **run.summary()})
+                    say(f"{row} trial {k}: commanded {v_cmd:.2f} m/s -> {run.steady_speed_mps:.3f} m/s "
+                        f"{'ok' if ok else 'FAIL'}")
+                    if ok:
+                        best_v, best_ok = run.steady_speed_mps, True
+                        break
+                rr.values.append(best_v)
+                rr.success.append(best_ok and v_i == 0)
+                rr.details.append({"levels": attempts})
             elif row == "straight":
                 run = walk(straight_gait, straight_path(straight_distance_m), None, s)
                 m = run.metrics

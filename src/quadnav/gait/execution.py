@@ -54,10 +54,14 @@ class LegOdometry:
         Initial pose in the plan's frame (x, y, z, roll, pitch, yaw).
     imu_yaw0 : float
         IMU yaw reading at ``pose0`` [rad].
+    rolling_feet : bool
+        Model the foot spheres as rolling without slip (the fixed point is the contact, not the
+        sphere centre).
     """
 
-    def __init__(self, profile, pose0: np.ndarray, imu_yaw0: float):
+    def __init__(self, profile, pose0: np.ndarray, imu_yaw0: float, *, rolling_feet: bool = True):
         self.profile = profile
+        self.rolling_feet = rolling_feet
         self.pose = np.asarray(pose0, float).copy()
         if self.pose.shape != (6,) or not np.all(np.isfinite(self.pose)):
             raise InvalidInput(f"pose0 must be a finite (6,) pose, got {self.pose}")
@@ -92,7 +96,8 @@ class LegOdometry:
         phi_y = imu.pitch + q_meas[:, 1] + q_meas[:, 2]
         phi_x = imu.roll + q_meas[:, 0]
         c, s = math.cos(yaw), math.sin(yaw)
-        ox, oy = self.profile.foot_radius_m * phi_y, -self.profile.foot_radius_m * phi_x
+        r = self.profile.foot_radius_m if self.rolling_feet else 0.0
+        ox, oy = r * phi_y, -r * phi_x
         self.roll_offset = np.stack([c * ox - s * oy, s * ox + c * oy, np.zeros(4)], axis=1)
         rel = centres - self.roll_offset
         stance = np.asarray(stance, bool)

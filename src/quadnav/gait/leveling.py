@@ -29,12 +29,17 @@ class Leveler:
         Proportional gain [rad of offset per rad of error].
     ki : float
         Integral gain [1/s].
+
+    The defaults make a slow integral loop (time constant 2 s): it removes static attitude
+    errors (slopes, uneven footholds, servo sag) and leaves the rocking of a dynamic gait alone;
+    in simulation, faster gains (kp 0.3, ki 3) fought the trot's natural roll through the servo
+    latency and made it fall.
     limit_rad : float
         Largest roll/pitch offset the loop may command [rad].
     """
 
-    kp: float = 0.3
-    ki: float = 3.0
+    kp: float = 0.0
+    ki: float = 0.5
     limit_rad: float = math.radians(12.0)
     _integral: np.ndarray = field(default_factory=lambda: np.zeros(2), repr=False)
     offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
@@ -61,9 +66,11 @@ class Leveler:
         dt : float
             Time since the last update [s].
         """
-        err = np.asarray(desired_rp, float) - np.asarray(measured_rp, float)
-        if err.shape != (2,) or not np.all(np.isfinite(err)) or not dt > 0:
+        m, d = np.asarray(measured_rp, float), np.asarray(desired_rp, float)
+        if m.shape != (2,) or d.shape != (2,) or not (np.all(np.isfinite(m)) and np.all(np.isfinite(d))) \
+                or not dt > 0:
             raise InvalidInput("Leveler.update needs finite (2,) attitudes and dt > 0")
+        err = d - m
         trial = self._integral + self.ki * err * dt
         out = self.kp * err + trial
         # anti-windup: only integrate where the output is not saturated in the same direction

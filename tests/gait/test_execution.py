@@ -1,0 +1,162 @@
+"""Execution building blocks: leg odometry, plan correction, levelling, plan checks, standing."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from quadnav.errors import InvalidInput, Unreachable
+from quadnav.gait.execution import (
+    LegOdometry,
+    PlanCorrection,
+    _swing_phases,
+    execute_plan,
+    stand,
+    stand_still_plan,
+)
+from quadnav.gait.kinematics import body_ik
+from quadnav.gait.leveling import Leveler
+from quadnav.robots import load_robot
+
+PROFILE = load_robot("spotmicro")
+
+
+def imu(roll=0.0, pitch=0.0, yaw=0.0):
+    return SimpleNamespace(roll=roll, pitch=pitch, yaw=yaw, yaw_rate=0.0)
+
+
+def test_odometry_recovers_body_motion_over_fixed_feet():
+    """Known answer: feet fixed in the world, the body translates and turns; odometry follows."""
+    feet_w = PROFILE.stance_feet + [0.0, 0.0, 0.0]
+    pose0 = np.zeros(6)
+    odo = LegOdometry(PROFILE, pose0, imu_yaw0=0.3, rolling_feet=False)
+    rng = np.random.default_rng(0)
+    poses = np.cumsum(np.c_[rng.uniform(-0.002, 0.004, (30, 2)), np.zeros((30, 3)),
+                            rng.uniform(-0.004, 0.004, 30)], axis=0)
+    poses = np.vstack([pose0, poses])
+    for p in poses:
+        q = body_ik(PROFILE, feet_w, p)
+        est = odo.update(q, imu(yaw=0.3 + p[5]), np.ones(4, bool), 0.02)
+    np.testing.assert_allclose(est[:2], poses[-1, :2], atol=1e-9)
+    assert est[5] == pytest.approx(poses[-1, 5])
+    np.testing.assert_allclose(odo.feet_world, feet_w, atol=1e-9)
+
+
+def test_odometry_ignores_swing_feet_and_coasts():
+    odo = LegOdometry(PROFILE, np.zeros(6), 0.0, rolling_feet=False)
+    feet = PROFILE.stance_feet.copy()
+    q = body_ik(PROFILE, feet, np.zeros(6))
+    odo.update(q, imu(), np.ones(4, bool), 0.02)
+    # body moves 1 cm forward over the three stance feet while FR swings wildly
+    p = np.array([0.01, 0, 0, 0, 0, 0])
+    swing = feet.copy()
+    swing[0] += [0.05, 0.0, 0.03]
+    q = body_ik(PROFILE, np.where(np.arange(4)[:, None] == 0, swing, feet), p)
+    est = odo.update(q, imu(), np.array([False, True, True, True]), 0.02)
+    assert est[0] == pytest.approx(0.01)
+    # no foot down: coast at the last velocity (0.5 m/s)
+    est = odo.update(q, imu(), np.zeros(4, bool), 0.02)
+    assert est[0] == pytest.approx(0.02)
+
+
+def test_odometry_rolling_feet_changes_estimate_by_radius_times_rotation():
+    feet = PROFILE.stance_feet.copy()
+    a = LegOdometry(PROFILE, np.zeros(6), 0.0, rolling_feet=False)
+    b = LegOdometry(PROFILE, np.zeros(6), 0.0, rolling_feet=True)
+    for x in (0.0, 0.02):
+        q = body_ik(PROFILE, feet, np.array([x, 0, 0, 0, 0, 0]))
+        ea = a.update(q, imu(), np.ones(4, bool), 0.02)
+        eb = b.update(q, imu(), np.ones(4, bool), 0.02)
+    q0 = body_ik(PROFILE, feet, np.zeros(6))
+    dphi = np.mean((q[:, 1] + q[:, 2]) - (q0[:, 1] + q0[:, 2]))
+    assert eb[0] - ea[0] == pytest.approx(PROFILE.foot_radius_m * dphi, abs=1e-9)
+    assert abs(eb[0] - ea[0]) > 1e-4
+
+
+def test_plan_correction_steers_back():
+    c = PlanCorrection(k_lateral=2.0, k_yaw=2.0, max_rate_mps=1.0, max_rate_radps=10.0)
+    plan = np.array([1.0, 0.0, 0.18, 0.0, 0.0, 0.0])
+    est = np.array([1.0, 0.05, 0.18, 0.0, 0.0, 0.1])  # 5 cm left, turned 0.1 rad left
+    for _ in range(5):
+        c.update(plan, est, 0.02)
+    assert c.lateral_error_m == pytest.approx(0.05)
+    assert c.c[2] < 0  # the rest of the plan is turned right
+    p = c.pose(plan)
+    assert p[5] < 0
+    # the correction rotates about the robot: the robot's own position is kept
+    c2 = PlanCorrection(k_lateral=0.0, k_yaw=2.0, max_rate_radps=10.0)
+    c2.update(plan, est, 0.1)
+    np.testing.assert_allclose(PlanCorrection.apply(c2.c, est[None, :2])[0], est[:2], atol=1e-12)
+    # rate limit
+    c3 = PlanCorrection(k_lateral=100.0, k_yaw=0.0, max_rate_mps=0.05)
+    c3.update(plan, est, 0.1)
+    assert np.hypot(*c3.c[:2]) == pytest.approx(0.005)
+
+
+def test_leveler_pi_and_antiwindup():
+    lev = Leveler(kp=0.0, ki=1.0, limit_rad=0.1)
+    for _ in range(50):
+        out = lev.update(np.array([0.02, -0.01]), np.zeros(2), 0.02)
+    np.testing.assert_allclose(out, [-0.02, 0.01], atol=1e-12)  # integral of -error over 1 s
+    for _ in range(500):
+        out = lev.update(np.array([0.5, 0.0]), np.zeros(2), 0.02)
+    assert out[0] == pytest.approx(-0.1)
+    # anti-windup: the integrator did not run away, so recovery is immediate
+    out = lev.update(np.array([-0.05, 0.0]), np.zeros(2), 0.02)
+    assert out[0] > -0.1
+    with pytest.raises(InvalidInput):
+        Leveler(ki=-1.0)
+    with pytest.raises(InvalidInput):
+        lev.update(np.zeros(3), np.zeros(2), 0.02)
+
+
+def test_swing_phases():
+    c = np.ones((10, 4), bool)
+    c[3:6, 1] = False
+    s, lift, land = _swing_phases(c)
+    np.testing.assert_allclose(s[3:6, 1], [0.25, 0.5, 0.75])
+    assert lift[4, 1] == 2 and land[4, 1] == 6
+    assert np.all(s[:, 0] == 0)
+
+
+def test_execute_plan_rejects_bad_input():
+    with pytest.raises(InvalidInput, match="GaitPlan"):
+        execute_plan(None, "plan", PROFILE)
+    plan = stand_still_plan(PROFILE, 0.02)
+    bad = type(plan)(t=np.zeros(2), body_pose=plan.body_pose, feet_world=plan.feet_world, feet_body=plan.feet_body,
+                     contacts=plan.contacts, reference_leg=plan.reference_leg, joint_targets=plan.joint_targets)
+    with pytest.raises(InvalidInput, match="increase"):
+        execute_plan(None, bad, PROFILE)
+    with pytest.raises(InvalidInput, match="k_yaw"):
+        execute_plan(None, plan, PROFILE, k_yaw=-1.0)
+
+
+def test_stand_still_plan_executes_and_levels():
+    from quadnav.sim.robot import SimRobot
+
+    r = SimRobot(seed=3)
+    r.stand()
+    pose = np.array([0.0, 0.0, PROFILE.body_height_m + PROFILE.foot_radius_m, 0.0, 0.0, 0.0])
+    plan = stand_still_plan(PROFILE, 2.0, pose=pose)
+    res = execute_plan(r, plan, PROFILE)
+    assert res.completed and len(res.t) == len(plan.t)
+    assert np.abs(res.odometry_pose[-1, :2]).max() < 0.01
+    assert np.abs(r.true_base_pose()[:2]).max() < 0.01
+    assert np.abs(res.imu_rpy[-1, :2]).max() < 0.02
+    assert res.ik_clipped_ticks == 0
+    assert res.tracking_rms.max() < 0.05
+
+
+def test_stand_to_other_height_and_unreachable_height():
+    from quadnav.sim.robot import SimRobot
+
+    r = SimRobot(seed=4)
+    r.stand()
+    stand(r, PROFILE, body_height_m=0.15)
+    assert r.true_base_pose()[2] == pytest.approx(0.15 + PROFILE.foot_radius_m, abs=0.006)
+    with pytest.raises(Unreachable, match="beyond the leg's reach"):
+        stand(r, PROFILE, body_height_m=0.3)
+    assert math.isfinite(r.now())
