@@ -225,7 +225,7 @@ def test_stagger_ratio_on_a_straight_path_trot():
     st = walking_steps(pl)
     refs = st[st[:, 4] == 1]
     checked = 0
-    for a, b in zip(refs[1:-2], refs[2:-1]):
+    for a, b in zip(refs[3:-3], refs[4:-2]):  # cycles at cruise speed (the trot accelerates for ~1 s)
         s0, s1 = a[3], b[3]
         other = st[(st[:, 3] > s0 + 1e-9) & (st[:, 3] < s1 - 1e-9)]
         assert sorted(int(x) for x in other[:, 2]) == [FL, RR]

@@ -93,6 +93,8 @@ _DS = 0.002  # arc-length grid of the simulated body [m]
 _EXT = 1.0  # straight extension of the track before the start and after the end [m]
 _SWITCH_HYSTERESIS = 0.02  # a candidate must be 2 % faster to become the reference leg
 _AT_NOMINAL_M = 0.005  # feet closer than this to their target do not step in place
+#: Steps are planned within (1 - STEP_SLACK) * reach_radius_m; the region itself is the full radius.
+STEP_SLACK = 0.1
 
 
 # ---------------------------------------------------------------------------------------------
@@ -319,15 +321,22 @@ def _turn_track(angle: float, x: float, y: float, yaw0: float, rho: float) -> _T
     return _Track(float(s_grid[0]), xy, yaw, length, np.ones(s_grid.size))
 
 
-def _speed_profile(track: _Track, v_max: float, accel: float) -> tuple[np.ndarray, np.ndarray]:
-    """Body progress grid s (N,) over [0, length] and the time t (N,) at which it is reached."""
+def _speed_profile(track: _Track, v_max: float, accel: float,
+                   scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Body progress grid s (N,) over [0, length] and the time t (N,) at which it is reached.
+
+    ``scale`` (on the track grid) lowers the speed cap locally where the legs could not keep up.
+    """
     i0 = int(round(-track.s0 / _DS))
     i1 = int(math.floor((track.length - track.s0) / _DS + 1e-9))
     s = track.s0 + np.arange(i0, i1 + 1) * _DS
     if s[-1] < track.length - 1e-12:
         s = np.append(s, track.length)
     s[0] = 0.0
-    cap = v_max / track.speed_factor[np.clip(np.round((s - track.s0) / _DS).astype(int), 0, track.n - 1)]
+    gi = np.clip(np.round((s - track.s0) / _DS).astype(int), 0, track.n - 1)
+    cap = v_max / track.speed_factor[gi]
+    if scale is not None:
+        cap = cap * scale[gi]
     ds = np.diff(s)
     v = np.minimum(cap, np.inf)
     v[0] = 0.0
@@ -375,7 +384,8 @@ def _fractions(gait_static: bool, ref: int) -> dict[int, float]:
 
 class _Planner:
     def __init__(self, track: _Track, profile: Any, p: GaitPreset, *, control_hz: float, terrain: Terrain | None,
-                 state: GaitState, end_stance: bool, body_height: float, flat_z: float, spot_turn: bool):
+                 state: GaitState, end_stance: bool, body_height: float, flat_z: float, spot_turn: bool,
+                 speed_scale: np.ndarray | None = None):
         self.track = track
         self.profile = profile
         self.p = p
@@ -390,9 +400,13 @@ class _Planner:
         self.nominal = np.asarray(profile.stance_feet, dtype=np.float64)[:, :2].copy()
         self.static = p.static
         self.tsw = p.swing_time_s
-        self.s_grid, self.t_grid = _speed_profile(track, p.speed_mps, p.accel_mps2)
+        self.s_grid, self.t_grid = _speed_profile(track, p.speed_mps, p.accel_mps2, speed_scale)
+        self.r_hard = p.reach_radius_m
+        self.overruns: list[tuple[float, float]] = []  # (s_from, s_to) where a foot overstayed its region
         self.t_walk = float(self.t_grid[-1])
-        self.r = p.reach_radius_m
+        # Legs plan their steps within a slightly smaller disc than the reachable region, so that a
+        # step delayed by a swing still in the air (or a change of speed) stays inside the region.
+        self.r = p.reach_radius_m * (1.0 - STEP_SLACK)
         self.steps: list[_Step] = []
         self.switches = 0
         self.forced = 0
@@ -597,6 +611,10 @@ class _Planner:
                 if not s_l < S - 1e-9:
                     break
             s_now = s_l
+            if self.track.offset(s_l, feet[leg, :2], self.nominal[leg]) > self.r_hard - 1e-3:
+                # The foot had to stay down past its region (a swing still in the air): the body
+                # is too fast here for this gait; the caller slows this stretch and re-plans.
+                self.overruns.append((min(exit_s[leg], s_l) - interval, s_l))
             t_land = t_l + self.tsw
             s_land = float(self.s_of_t(t_land - t_walk0))
             is_ref = leg == ref
@@ -935,14 +953,26 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         raise InvalidInput(f"body_height_m must be positive, got {body_height_m}")
     r = _reach_radius(profile, p.reach_radius_m, h, margin=0.01)
     p = p.with_(reach_radius_m=r)
-    _check_feasible(p, r)
+    _check_feasible(p, r * (1.0 - STEP_SLACK))
     xy0, yaw0 = track.pose(0.0)
     state = _check_state(initial_state, profile, float(xy0[0, 0]), float(xy0[0, 1]), float(yaw0[0]), h, terrain)
     fr = float(profile.foot_radius_m)
     flat_z = float(np.mean(state.feet_world[:, 2]) - fr)
-    pl = _Planner(track, profile, p, control_hz=control_hz, terrain=terrain, state=state, end_stance=end_stance,
-                  body_height=h, flat_z=flat_z, spot_turn=spot_turn)
-    res = pl.run()
+    # Plan; where a leg could not lift in time (the schedule asked for more steps per second than
+    # the swings allow, e.g. entering a bend or speeding up), slow the body there and plan again.
+    scale = np.ones(track.n)
+    slowdowns = 0
+    for _attempt in range(8):
+        pl = _Planner(track, profile, p, control_hz=control_hz, terrain=terrain, state=state,
+                      end_stance=end_stance, body_height=h, flat_z=flat_z, spot_turn=spot_turn, speed_scale=scale)
+        res = pl.run()
+        if not pl.overruns:
+            break
+        for s_a, s_b in pl.overruns:
+            i0 = int(np.clip(math.floor(track.index(s_a)), 0, track.n - 1))
+            i1 = int(np.clip(math.ceil(track.index(s_b)), 0, track.n - 1))
+            scale[i0:i1 + 1] *= 0.85
+        slowdowns += 1
     t_walk0, t_end = res["t_walk0"], res["t_end"]
 
     n = int(math.ceil(t_end * control_hz - 1e-9)) + 1
@@ -1048,6 +1078,8 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         "forced_steps": pl.forced,
         "reference_switches": pl.switches,
         "unsafe_footholds": pl.unsafe,
+        "slowdowns": slowdowns,
+        "min_speed_scale": float(scale.min()),
         "walked_m": float(s[-1]),
         "path_length_m": track.length,
         "phase_times": (t_walk0, res["t_walk1"], t_end),
