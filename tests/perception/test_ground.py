@@ -148,3 +148,26 @@ def test_bad_input():
         detect_ground(np.zeros(K.shape, np.float32), K, roll_rad=float("nan"))
     with pytest.raises(InvalidInput, match="CameraIntrinsics"):
         floor_mask(np.zeros(K.shape, np.float32), GroundPlane(False), "K")
+
+
+def band_sums_reference(hist, step, slope, icpt, band, v_min):
+    """numpy version of the refinement band's weighted sums."""
+    H, n_bins = hist.shape
+    v = np.arange(H)[:, None].astype(np.float64)
+    k = np.arange(n_bins)[None, :]
+    d = k * step
+    sel = (v >= v_min) & (k >= 1) & (np.abs(d - (slope * v + icpt)) <= band)
+    w = np.where(sel, hist, 0).astype(np.float64)
+    return w.sum(), (w * v).sum(), (w * d).sum(), (w * v * v).sum(), (w * v * d).sum()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_band_kernel_matches_reference(seed):
+    from quadnav.perception import _kernels
+
+    rng = np.random.default_rng(seed)
+    hist = rng.poisson(2.0, (60, 90)).astype(np.int32)
+    slope, icpt, band, step = rng.uniform(0.05, 0.8), rng.uniform(-10, 5), rng.uniform(0.3, 2.0), 0.25
+    v_min = int(rng.integers(0, 20))
+    np.testing.assert_allclose(_kernels.band_wls_kernel(hist, step, slope, icpt, band, v_min),
+                               band_sums_reference(hist, step, slope, icpt, band, v_min), rtol=1e-12)
