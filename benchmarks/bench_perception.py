@@ -322,8 +322,31 @@ def bench_slic_full(quick: bool):
 
 
 # ---------------------------------------------------------------------------- accuracy
-@report("perception.accuracy", description="ground fit and map accuracy on noisy synthetic OAK-D frames")
-def accuracy(quick: bool) -> dict:
+def sim_frames_of(obstacles, *, seed=0, pans=PANS, noise_kwargs=None):
+    """The same scene through the sim helper's MuJoCo ray caster and OAK-D stereo model (None if absent)."""
+    try:
+        import mujoco
+
+        from quadnav.sim.sensors import StereoDepthModel, cast_rays
+        from quadnav.sim.worlds import Box, World, world_to_spec
+    except ImportError:
+        return None
+    world = World(name="bench", boxes=tuple(Box(center=(x, y), size=(0.15, 0.15, 0.05)) for x, y in obstacles))
+    model = world_to_spec(world).compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    T_wb = np.eye(4)
+    T_wb[2, 3] = BODY_HEIGHT
+    mount, noise = CameraMount(), StereoDepthModel(**(noise_kwargs or {}))
+    out = []
+    for n, p in enumerate(pans):
+        T_bc = mount.T_body_camera(math.radians(p))
+        z = noise.apply(cast_rays(model, data, T_wb @ T_bc, K).depth, K, rng=seed * 10 + n)
+        out.append(DepthFrame(z, K, T_bc, pan_rad=math.radians(p)))
+    return out
+
+
+def _accuracy(quick: bool, source: str) -> dict:
     cv2.setNumThreads(1)
     n_scenes = 2 if quick else 8
     rng = np.random.default_rng(123)
@@ -338,8 +361,14 @@ def accuracy(quick: bool) -> dict:
             x, y = 0.12 + r * math.cos(a), r * math.sin(a)
             if all(math.hypot(x - o[0], y - o[1]) > 0.5 for o in obstacles):
                 obstacles.append((x, y))
-        boxes = [box(x - 0.075, x + 0.075, y - 0.075, y + 0.075, 0.05) for x, y in obstacles]
-        frames = frames_of(boxes, seed=100 + s)
+        if source.startswith("sim"):
+            hard = {"sigma_disparity_px": 0.3, "noise_correlation_px": 2.0, "dropout_rate": 0.05}
+            frames = sim_frames_of(obstacles, seed=100 + s, noise_kwargs=hard if source == "sim_hard" else None)
+            if frames is None:
+                return {"skipped": "quadnav.sim.sensors not available"}
+        else:
+            boxes = [box(x - 0.075, x + 0.075, y - 0.075, y + 0.075, 0.05) for x, y in obstacles]
+            frames = frames_of(boxes, seed=100 + s)
         res = perceive(frames, superpixels="never", max_step_m=0.04)
         for g in res.grounds:
             pitch_err.append(abs(math.degrees(g.pitch_rad - true_pitch)))
@@ -360,7 +389,7 @@ def accuracy(quick: bool) -> dict:
         within25 = floor & (np.hypot(X, Y) < 2.5)
         false_walls.append(float(hm["walls"][within25].mean()))
     return {
-        "scenes": n_scenes, "views": 3 * n_scenes,
+        "source": source, "scenes": n_scenes, "views": 3 * n_scenes,
         "floor_pitch_error_deg_max": max(pitch_err), "floor_pitch_error_deg_mean": float(np.mean(pitch_err)),
         "camera_height_error_m_max": max(height_err), "camera_height_error_m_mean": float(np.mean(height_err)),
         "flat_floor_rmse_m_within_2m": float(np.mean(rmse)),
@@ -368,3 +397,19 @@ def accuracy(quick: bool) -> dict:
         "floor_cells_false_walls_fraction": float(np.mean(false_walls)),
         "targets": {"pitch_deg": 1.0, "height_m": 0.01, "rmse_m": 0.01, "detected": 0.95, "false_walls": 0.01},
     }
+
+
+@report("perception.accuracy", description="ground fit and map accuracy on noisy analytic OAK-D-like frames")
+def accuracy(quick: bool) -> dict:
+    return _accuracy(quick, "analytic")
+
+
+@report("perception.accuracy_sim", description="the same on MuJoCo-simulated OAK-D frames (sim stereo model)")
+def accuracy_sim(quick: bool) -> dict:
+    return _accuracy(quick, "sim")
+
+
+@report("perception.accuracy_sim_hard",
+        description="simulated frames with twice the disparity noise (0.3 px), spatially correlated, 5 % dropout")
+def accuracy_sim_hard(quick: bool) -> dict:
+    return _accuracy(quick, "sim_hard")
