@@ -143,7 +143,9 @@ class NavigatorConfig:
 
     robot: str = "spotmicro"
     walk_fraction: float = 0.5
+    min_walk_m: float = 0.3
     max_walk_m: float = 0.8
+    explore_distance_m: float = 3.0
     tof_stop_m: float = 0.25
     max_no_path_tries: int = 4
     sensor_timeout_s: float = 2.0

@@ -1,0 +1,446 @@
+"""The Navigator: one robot cycle of perceive -> plan -> walk, as an explicit state machine.
+
+It is the only stateful composition in quadnav and the only code that turns a
+:class:`~quadnav.config.Config` into stage arguments. It talks to the robot only through the
+Protocols of :mod:`quadnav.drivers.base` (camera, pan servo, ToF, IMU, clock) and a
+:class:`Walker` (gait planning + execution on the leg servos), so the same class drives the
+MuJoCo robot and a real one.
+
+Localisation between scans is the robot's own: the pose estimate (the ``odom`` frame, which
+starts at the known start pose) is updated only from what the walker reports (IMU yaw + leg
+odometry). Ground truth never enters this module.
+
+States and terminal statuses
+----------------------------
+``SCAN -> PERCEIVE -> PLAN -> WALK -> SCAN ...``; ``RECOVER`` after a failed plan (spot turn
+toward unexplored bearings, then a wider sweep); ``STOPPED`` with one of the statuses
+``reached``, ``explored``, ``stuck``, ``fell``, ``timeout``, ``sensor_fault``. Every transition is
+logged (``Navigator.events`` and the telemetry stream).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
+
+import numpy as np
+
+from quadnav.config import Config
+from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading, RangeSensor
+from quadnav.errors import DeviceError, InvalidInput, QuadnavError
+from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
+
+__all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator"]
+
+
+class NavState(enum.StrEnum):
+    """Where the state machine is."""
+
+    SCAN = "scan"
+    PERCEIVE = "perceive"
+    PLAN = "plan"
+    WALK = "walk"
+    RECOVER = "recover"
+    STOPPED = "stopped"
+
+
+class NavStatus(enum.StrEnum):
+    """How a run ends (``running`` until then)."""
+
+    RUNNING = "running"
+    REACHED = "reached"
+    EXPLORED = "explored"
+    STUCK = "stuck"
+    FELL = "fell"
+    TIMEOUT = "timeout"
+    SENSOR_FAULT = "sensor_fault"
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """What a walker reports after walking (part of) a path or turning on the spot.
+
+    Parameters
+    ----------
+    delta_pose : ndarray, shape (3,)
+        Estimated displacement (dx, dy [m], dyaw [rad]) of the body, expressed in the body frame
+        at the start of the walk, from onboard signals only (IMU yaw, leg odometry).
+    distance_m : float
+        Estimated distance walked [m].
+    stopped : str
+        ``""`` when the walk completed; otherwise why it stopped early (``"tof"``, ``"tilt"``, ...).
+    max_tilt_rad : float
+        Largest body tilt the IMU saw during the walk [rad].
+    info : dict
+        Walker-specific figures (saturation counts, gait timeline, ...).
+    """
+
+    delta_pose: np.ndarray
+    distance_m: float
+    stopped: str = ""
+    max_tilt_rad: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class Walker(Protocol):
+    """Gait planning + execution on the leg servos (simulated or real)."""
+
+    def walk(self, path: BezierPath, *, distance_m: float, heightmap: HeightMap | None,
+             stop_check: Callable[[], str]) -> WalkResult:
+        """Walk ``distance_m`` along ``path`` (body frame at the start), polling ``stop_check``
+        (returns a non-empty reason to stop) at the control rate or in short chunks."""
+        ...
+
+    def turn(self, angle_rad: float, *, stop_check: Callable[[], str]) -> WalkResult:
+        """Turn on the spot by ``angle_rad`` (positive = left)."""
+        ...
+
+    def stand(self, duration_s: float) -> None:
+        """Hold the nominal stance for ``duration_s`` (lets time pass)."""
+        ...
+
+
+@dataclass(frozen=True)
+class RobotIO:
+    """The devices a Navigator drives (all behind :mod:`quadnav.drivers.base` Protocols)."""
+
+    camera: DepthCamera
+    pan: PanServo
+    tof: RangeSensor
+    imu: Imu
+    clock: Clock
+    walker: Walker
+
+
+@dataclass
+class CycleRecord:
+    """Everything one perceive-plan-walk cycle produced (for reports and the UI)."""
+
+    index: int
+    t_start_s: float
+    pose_odom: np.ndarray
+    pan_deg: tuple[float, ...] = ()
+    heightmap: HeightMap | None = None
+    ground: list[Any] = field(default_factory=list)
+    plan_status: str = ""
+    plan_message: str = ""
+    raw_path: np.ndarray | None = None
+    simplified: np.ndarray | None = None
+    bezier: BezierPath | None = None
+    goal_body: np.ndarray | None = None
+    walk: WalkResult | None = None
+    vision_ms: float = float("nan")
+    plan_ms: float = float("nan")
+    stage_ms: dict[str, float] = field(default_factory=dict)
+    tof: RangeReading | None = None
+    min_clearance_m: float = float("nan")
+
+
+def _pose_compose(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """odom pose (x, y, yaw) followed by a body-frame displacement (dx, dy, dyaw)."""
+    x, y, th = pose
+    c, s = math.cos(th), math.sin(th)
+    yaw = (th + delta[2] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([x + c * delta[0] - s * delta[1], y + s * delta[0] + c * delta[1], yaw])
+
+
+def _to_body(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    x, y, th = pose
+    d = np.asarray(xy, float) - (x, y)
+    c, s = math.cos(th), math.sin(th)
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+
+
+class Navigator:
+    """Drive one robot from scan to goal (or through exploration), cycle by cycle.
+
+    Parameters
+    ----------
+    io : RobotIO
+        The robot's devices and walker.
+    robot : RobotProfile
+        Geometry, limits and mounts of the robot (``quadnav.robots.load_robot``).
+    config : Config
+        Resolved configuration; this class is the only reader of its stage sections.
+    goal_xy : array_like, shape (2,), optional
+        Goal in the odom frame [m] (the frame the start pose is given in). ``None`` explores.
+    start_pose : array_like, shape (3,)
+        Known start pose (x, y [m], yaw [rad]) in that frame.
+    goal_tolerance_m : float
+        Distance at which the goal counts as reached (by the robot's own estimate).
+    telemetry : object, optional
+        Anything with ``event(kind, message, **fields)`` and ``cycle(index, **figures)``.
+    """
+
+    def __init__(self, io: RobotIO, robot: Any, config: Config | None = None, *,
+                 goal_xy: Any = None, start_pose: Any = (0.0, 0.0, 0.0), goal_tolerance_m: float = 0.3,
+                 telemetry: Any = None) -> None:
+        from quadnav.perception import Perception
+
+        self.io = io
+        self.robot = robot
+        self.config = config or Config()
+        self.goal = None if goal_xy is None else np.asarray(goal_xy, float).reshape(2)
+        if self.goal is not None and not np.all(np.isfinite(self.goal)):
+            raise InvalidInput(f"goal must be finite, got {goal_xy}")
+        self.goal_tolerance_m = float(goal_tolerance_m)
+        self.pose = np.asarray(start_pose, float).reshape(3).copy()
+        self.start_pose = self.pose.copy()
+        self.telemetry = telemetry
+        self._perception = Perception.from_config(self.config.perception)
+        self.state = NavState.SCAN
+        self.status = NavStatus.RUNNING
+        self.events: list[dict[str, Any]] = []
+        self.cycles: list[CycleRecord] = []
+        self.distance_walked_m = 0.0
+        self._no_path_tries = 0
+        self._wide_scan = False
+        self._last_good_depth_s = io.clock.now()
+        self._t0 = io.clock.now()
+        self._log("state", f"start in {self.state}", pose=self.pose.tolist(),
+                  goal=None if self.goal is None else self.goal.tolist())
+
+    # ------------------------------------------------------------------ logging
+    def _log(self, kind: str, message: str, **fields: Any) -> None:
+        rec = {"t": self.io.clock.now(), "kind": kind, "message": message, **fields}
+        self.events.append(rec)
+        if self.telemetry is not None:
+            self.telemetry.event(kind, message, **fields)
+
+    def _goto(self, state: NavState, reason: str) -> None:
+        if state != self.state:
+            self._log("state", f"{self.state} -> {state}: {reason}", prev=str(self.state), next=str(state))
+            self.state = state
+
+    def _stop(self, status: NavStatus, reason: str) -> None:
+        self.status = status
+        self._goto(NavState.STOPPED, f"{status}: {reason}")
+
+    # ------------------------------------------------------------------ helpers
+    def _tilt(self) -> float:
+        r = self.io.imu.read()
+        return float(math.hypot(r.roll, r.pitch))
+
+    def _tilt_ok(self) -> bool:
+        lim = math.radians(self.config.navigator.tilt_limit_deg)
+        tilt = self._tilt()
+        if tilt > lim:
+            self._stop(NavStatus.FELL, f"body tilt {math.degrees(tilt):.0f} deg > {math.degrees(lim):.0f} deg")
+            return False
+        return True
+
+    def _tof_stop_check(self) -> str:
+        r = self.io.tof.read()
+        if r.status == "ok" and r.range_m < self.config.navigator.tof_stop_m:
+            return "tof"
+        if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg):
+            return "tilt"
+        return ""
+
+    def goal_distance_m(self) -> float:
+        """Distance from the pose estimate to the goal [m] (NaN when exploring)."""
+        if self.goal is None:
+            return float("nan")
+        return float(np.hypot(*(self.goal - self.pose[:2])))
+
+    def _pan_angles_deg(self) -> tuple[float, ...]:
+        if self._wide_scan:
+            return (-80.0, -40.0, 0.0, 40.0, 80.0)
+        return tuple(self.config.perception.pan_angles_deg)
+
+    # ------------------------------------------------------------------ stages
+    def _scan(self, rec: CycleRecord) -> list[DepthFrame]:
+        clock, pan = self.io.clock, self.io.pan
+        frames: list[DepthFrame] = []
+        rec_tofs: list[tuple[RangeReading, float]] = []
+        angles = self._pan_angles_deg()
+        for a in angles:
+            pan.command(math.radians(a))
+            deadline = clock.now() + 2.0
+            while not pan.settled() and clock.now() < deadline:
+                self.io.walker.stand(0.02)
+            # The ToF turns with the camera: one reading per view, fused with that view's pan.
+            rec_tofs.append((self.io.tof.read(), pan.angle()))
+            try:
+                f = self.io.camera.capture()
+            except DeviceError as exc:
+                self._log("warning", f"camera capture failed at pan {a:+.0f} deg: {exc}")
+                continue
+            if f.valid_fraction < 0.01:
+                self._log("warning", f"depth frame at pan {a:+.0f} deg is all invalid")
+                continue
+            frames.append(f)
+        pan.command(0.0)
+        rec.pan_deg = angles
+        self._tof_views = rec_tofs
+        if rec_tofs:
+            rec.tof = min(rec_tofs, key=lambda rt: abs(rt[1]))[0]
+        return frames
+
+    def _perceive(self, frames: list[DepthFrame], rec: CycleRecord) -> HeightMap:
+        tof = [(r, self.robot.tof.T_body_tof(a)) for r, a in getattr(self, "_tof_views", []) if r.status == "ok"]
+        t0 = time.perf_counter()
+        res = self._perception(frames, tof=tof or None)
+        rec.vision_ms = (time.perf_counter() - t0) * 1e3
+        rec.stage_ms.update({f"vision.{k}": v * 1e3 for k, v in res.timings.items()})
+        rec.ground = list(res.grounds)
+        return res.heightmap
+
+    def _plan(self, hm: HeightMap, rec: CycleRecord) -> Any:
+        from quadnav.planning import plan_from_config
+
+        goal_body = None if self.goal is None else _to_body(self.pose, self.goal)
+        rec.goal_body = goal_body
+        cfg = self.config.planning
+        if goal_body is not None:
+            # A goal beyond this scan: head for the best border cell toward it. A goal in the map
+            # but unseen or blocked: the reachable free cell closest to it (the next scans decide).
+            inside = bool(hm.in_bounds(hm.xy_to_cell(goal_body)))
+            cfg = replace(cfg, goal_policy="nearest" if inside else "project")
+        t0 = time.perf_counter()
+        pp = plan_from_config(hm, (0.0, 0.0), goal_body, cfg, robot=self.robot)
+        rec.plan_ms = (time.perf_counter() - t0) * 1e3
+        res = pp.result
+        rec.plan_status = str(res.status)
+        rec.plan_message = res.message
+        rec.raw_path = res.waypoints if res.ok else None
+        rec.simplified = pp.simplified if res.ok else None
+        rec.bezier = pp.bezier
+        rec.min_clearance_m = res.min_clearance_m
+        return pp
+
+    # ------------------------------------------------------------------ the cycle
+    def step(self) -> CycleRecord:
+        """Run one full cycle (scan, perceive, plan, walk or recover); returns its record."""
+        if self.state is NavState.STOPPED:
+            raise QuadnavError(f"the navigator has stopped ({self.status})")
+        nav = self.config.navigator
+        rec = CycleRecord(index=len(self.cycles), t_start_s=self.io.clock.now(), pose_odom=self.pose.copy())
+        self.cycles.append(rec)
+        if not self._tilt_ok():
+            return rec
+
+        self._goto(NavState.SCAN, f"cycle {rec.index}")
+        frames = self._scan(rec)
+        if not frames:
+            waited = self.io.clock.now() - self._last_good_depth_s
+            if waited > nav.sensor_timeout_s:
+                self._stop(NavStatus.SENSOR_FAULT, f"no valid depth for {waited:.1f} s")
+            else:
+                self._log("warning", "no valid depth this scan; standing still and retrying")
+                self.io.walker.stand(0.2)
+            self._emit(rec)
+            return rec
+        self._last_good_depth_s = self.io.clock.now()
+
+        self._goto(NavState.PERCEIVE, f"{len(frames)} views")
+        hm = self._perceive(frames, rec)
+        rec.heightmap = hm
+
+        self._goto(NavState.PLAN, "height map ready")
+        pp = self._plan(hm, rec)
+        if not pp.result.ok or pp.bezier is None:
+            if pp.result.ok and pp.bezier is None and self.goal is not None:
+                # Already on the goal cell: the pose estimate decides.
+                if self.goal_distance_m() <= self.goal_tolerance_m:
+                    self._stop(NavStatus.REACHED, "on the goal cell")
+                    self._emit(rec)
+                    return rec
+            self._recover(rec, pp.result.status, pp.result.message)
+            self._emit(rec)
+            return rec
+        self._no_path_tries = 0
+        self._wide_scan = False
+
+        self._goto(NavState.WALK, f"path {pp.result.length_m:.2f} m")
+        length = pp.bezier.length_m
+        to_walk = min(nav.max_walk_m, max(nav.walk_fraction * length, min(length, nav.min_walk_m)))
+        if self.goal is not None and pp.result.status is PlanStatus.SUCCESS:
+            # Near the goal: walk to it rather than a fraction of the way.
+            if np.hypot(*rec.goal_body) <= nav.max_walk_m:
+                to_walk = min(length, nav.max_walk_m)
+        wr = self.io.walker.walk(pp.bezier, distance_m=to_walk, heightmap=hm, stop_check=self._tof_stop_check)
+        rec.walk = wr
+        self.pose = _pose_compose(self.pose, wr.delta_pose)
+        self.distance_walked_m += wr.distance_m
+        self._log("walk", f"walked {wr.distance_m:.2f} m" + (f", stopped: {wr.stopped}" if wr.stopped else ""),
+                  pose=self.pose.tolist(), stopped=wr.stopped)
+        if wr.stopped == "tilt" or wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
+            self._stop(NavStatus.FELL, f"tilt {math.degrees(wr.max_tilt_rad):.0f} deg while walking")
+        elif wr.stopped == "tof":
+            self._log("safety", "ToF obstacle closer than the stop distance: stopped, re-scanning",
+                      range_m=self.io.tof.read().range_m)
+        self._check_done()
+        self._emit(rec)
+        return rec
+
+    def _check_done(self) -> None:
+        if self.state is NavState.STOPPED:
+            return
+        if self.goal is not None and self.goal_distance_m() <= self.goal_tolerance_m:
+            self._stop(NavStatus.REACHED, f"goal within {self.goal_distance_m():.2f} m (estimate)")
+        elif self.goal is None and np.hypot(*(self.pose[:2] - self.start_pose[:2])) >= \
+                self.config.navigator.explore_distance_m:
+            self._stop(NavStatus.EXPLORED, f"{self.config.navigator.explore_distance_m:.1f} m from the start")
+
+    def _recover(self, rec: CycleRecord, status: PlanStatus, message: str) -> None:
+        nav = self.config.navigator
+        self._no_path_tries += 1
+        self._goto(NavState.RECOVER, f"plan {status}: {message}")
+        if self._no_path_tries > nav.max_no_path_tries:
+            self._stop(NavStatus.STUCK, f"no path after {nav.max_no_path_tries} recovery attempts")
+            return
+        if not self._wide_scan:
+            self._wide_scan = True
+            self._log("recover", "sweeping wider (+-80 deg) on the next scan")
+            return
+        angle = self._unexplored_bearing(rec.heightmap)
+        self._log("recover", f"turning {math.degrees(angle):+.0f} deg toward unexplored space")
+        wr = self.io.walker.turn(angle, stop_check=self._tof_stop_check)
+        self.pose = _pose_compose(self.pose, wr.delta_pose)
+        if wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
+            self._stop(NavStatus.FELL, "tilt while turning")
+
+    def _unexplored_bearing(self, hm: HeightMap | None) -> float:
+        """Bearing (body frame) to turn to: toward the goal if any, else the least-seen side."""
+        if self.goal is not None:
+            g = _to_body(self.pose, self.goal)
+            ang = math.atan2(g[1], g[0])
+            if abs(ang) > math.radians(30):
+                return float(np.clip(ang, -math.pi / 2, math.pi / 2))
+        if hm is None or "unknown" not in hm:
+            return math.pi / 2
+        xs, ys = hm.cell_centers()
+        unknown = np.asarray(hm["unknown"], bool)
+        left = unknown[:, ys > 0].mean() if np.any(ys > 0) else 0.0
+        right = unknown[:, ys < 0].mean() if np.any(ys < 0) else 0.0
+        return math.pi / 2 if left >= right else -math.pi / 2
+
+    def _emit(self, rec: CycleRecord) -> None:
+        if self.telemetry is not None:
+            self.telemetry.cycle(rec.index, state=str(self.state), status=str(self.status),
+                                 pose=self.pose.tolist(), plan_status=rec.plan_status,
+                                 vision_ms=rec.vision_ms, plan_ms=rec.plan_ms,
+                                 walked_m=None if rec.walk is None else rec.walk.distance_m)
+
+    def run(self, *, max_time_s: float = 600.0, on_cycle: Callable[[CycleRecord], None] | None = None) -> NavStatus:
+        """Cycle until a terminal status, ``max_cycles`` or ``max_time_s`` of robot time."""
+        nav = self.config.navigator
+        while self.state is not NavState.STOPPED:
+            if self.io.clock.now() - self._t0 > max_time_s:
+                self._stop(NavStatus.TIMEOUT, f"{max_time_s:.0f} s elapsed")
+                break
+            if len(self.cycles) >= nav.max_cycles:
+                if self.goal is None:
+                    self._stop(NavStatus.EXPLORED, f"{nav.max_cycles} cycles of exploration")
+                else:
+                    self._stop(NavStatus.TIMEOUT, f"{nav.max_cycles} cycles without reaching the goal")
+                break
+            rec = self.step()
+            if on_cycle is not None:
+                on_cycle(rec)
+        return self.status

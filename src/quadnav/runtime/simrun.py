@@ -1,0 +1,327 @@
+"""One autonomous run in simulation: world file -> MuJoCo robot + sensors -> Navigator -> metrics, report.
+
+This is the evaluator's side: it builds the simulated robot, hands the Navigator only the
+device Protocols, and afterwards measures what really happened from MuJoCo's ground truth
+(the Navigator never sees it).
+
+``metrics.json`` keys (stable):
+
+``status``           ``reached`` | ``explored`` | ``stuck`` | ``fell`` | ``timeout`` | ``sensor_fault``
+``reached_goal``     true goal distance <= the world's tolerance at the end (bool)
+``goal_distance_m``  true distance from the robot to the goal at the end [m] (NaN when exploring)
+``collisions``       contact events between the robot's body or legs and an obstacle's sides
+                     (feet on walkable surfaces do not count)
+``falls``            1 if the body tipped beyond the tilt limit or sank below half its height
+``sim_time_s``       simulated time of the run [s]
+``distance_walked_m`` true path length of the body [m]
+``min_clearance_m``  smallest true distance between the body centre and an obstacle footprint [m]
+``cycles``           perceive-plan-walk cycles
+``vision_ms_median`` median compute time of perception per scan (servo motion excluded) [ms]
+``plan_ms_median``   median planning time per cycle [ms]
+``odometry_drift_m`` distance between the robot's pose estimate and the truth at the end [m]
+``world``, ``seed``  what was run
+plus ``gait``, ``wall_time_s``, ``planner_mode`` and ``path_over_terrain_m`` (true path length on
+stairs/ramp tops) for context.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# Headless offscreen rendering for the report's video: MuJoCo picks its GL backend on import.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+from quadnav.config import Config  # noqa: E402
+from quadnav.runtime.navigator import Navigator, NavStatus, RobotIO  # noqa: E402
+
+__all__ = ["RunResult", "run_world", "METRIC_KEYS"]
+
+METRIC_KEYS = ("status", "reached_goal", "goal_distance_m", "collisions", "falls", "sim_time_s",
+               "distance_walked_m", "min_clearance_m", "cycles", "vision_ms_median", "plan_ms_median",
+               "odometry_drift_m", "world", "seed")
+
+
+@dataclass
+class RunResult:
+    """Outcome of :func:`run_world`."""
+
+    metrics: dict[str, Any]
+    navigator: Navigator
+    out_dir: Path | None = None
+    traj_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    traj_true: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    traj_est: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    @property
+    def report_path(self) -> Path | None:
+        return None if self.out_dir is None else self.out_dir / "report.html"
+
+
+def _median(vals: list[float]) -> float:
+    v = [x for x in vals if x == x]
+    return float(np.median(v)) if v else float("nan")
+
+
+def _offscreen_renderer(model: Any, width: int = 480, height: int = 320) -> tuple[Any, str]:
+    """A MuJoCo offscreen renderer, or None and the reason it is unavailable."""
+    try:
+        import mujoco
+
+        r = mujoco.Renderer(model, height, width)
+        return r, ""
+    except Exception as exc:  # noqa: BLE001 - any GL failure means "no video"
+        return None, f"offscreen rendering is not available here ({type(exc).__name__}: {exc}); " \
+                     "the top-view replay below is drawn from the recorded poses instead"
+
+
+def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: float = 300.0,
+              out_dir: str | Path | None = None, config: Config | None = None, planner_mode: str | None = None,
+              robot: str = "spotmicro", video: bool = True, progress: Any = None,
+              faults: dict[str, Any] | None = None, telemetry: bool = True) -> RunResult:
+    """Run the Navigator on a simulated robot in ``world`` and measure the outcome.
+
+    Parameters
+    ----------
+    world : World or path
+        Course (``quadnav.sim.worlds.load_world``).
+    gait : {"auto", "crawl", "trot", "rough"}
+    seed : int
+        Seeds sensor noise and physics.
+    max_time_s : float
+        Simulated-time limit [s] (status ``timeout`` beyond it).
+    out_dir : path, optional
+        Where ``metrics.json``, ``report.html`` and ``telemetry.jsonl`` go.
+    config : Config, optional
+    planner_mode : str, optional
+        Override ``config.planning.mode`` (the suite compares against ``plain``).
+    video : bool
+        Record offscreen frames for the report when rendering is available.
+    faults : dict, optional
+        Fault injection for tests: ``{"camera_dropout_after_s": t}`` (all depth invalid after t),
+        ``{"tof_obstacle_after_s": t, "tof_range_m": r}`` (a phantom ToF obstacle).
+    """
+    from quadnav.robots import load_robot
+    from quadnav.sim.metrics import WalkRecorder
+    from quadnav.sim.robot import SimRobot
+    from quadnav.sim.sensors import SimDepthCamera, SimPanServo, SimTof, StereoDepthModel
+    from quadnav.sim.worlds import World, load_world
+
+    from quadnav.runtime.walker import GaitWalker
+
+    wall0 = time.perf_counter()
+    if not isinstance(world, World):
+        world = load_world(world)
+    cfg = config or Config()
+    if planner_mode is not None:
+        cfg = replace(cfg, planning=replace(cfg.planning, mode=planner_mode))
+    profile = load_robot(robot)
+    sim = SimRobot(world, robot=profile, seed=seed)
+    pan = SimPanServo(sim, seed=seed, limit_rad=profile.camera_mount.pan_limit_rad)
+    stereo = StereoDepthModel.from_config(cfg.camera) if cfg.camera.noise else None
+    cam = SimDepthCamera(sim, sim, servo=pan, mount=profile.camera_mount, stereo=stereo, seed=seed,
+                         intrinsics=_intrinsics(cfg))
+    tof = SimTof(sim, sim, servo=pan, mount=profile.camera_mount, seed=seed + 1)
+    faults = dict(faults or {})
+    if faults:
+        cam, tof = _inject_faults(cam, tof, sim, faults)
+
+    recorder = WalkRecorder(sim, ground_height=world.height_at)
+    samples: dict[str, list[Any]] = {"t": [], "true": [], "feet": []}
+    state = {"i": 0}
+
+    frames: list[bytes] = []
+    renderer, note = (_offscreen_renderer(sim.model) if video else (None, "video recording was turned off"))
+    cam_track = None
+    if renderer is not None:
+        import mujoco
+
+        cam_track = mujoco.MjvCamera()
+        cam_track.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        cam_track.trackbodyid = sim.model.body("base").id
+        cam_track.distance, cam_track.elevation, cam_track.azimuth = 1.6, -30.0, 210.0
+        note = "MuJoCo offscreen frames (EGL), 4 per simulated second, beside the top-view replay"
+
+    def hook(robot: Any) -> None:
+        state["i"] += 1
+        if state["i"] % 5 == 0:
+            recorder()
+            p = robot.true_base_pose()
+            samples["t"].append(robot.now())
+            samples["true"].append((p[0], p[1], p[5]))
+            samples["feet"].append(robot.true_feet_world())
+        if renderer is not None and state["i"] % 12 == 0 and len(frames) < 900:
+            renderer.update_scene(robot.data, camera=cam_track)
+            frames.append(_jpeg(renderer.render()))
+
+    walker = GaitWalker(sim, profile, gait=gait, tick_hook=hook)
+    tele = None
+    if out_dir is not None and telemetry:
+        from quadnav.runtime.telemetry import Telemetry
+
+        tele = Telemetry(Path(out_dir), clock=sim)
+    start = world.robot
+    goal = None if world.goal.explore else np.asarray(world.goal.position, float)
+    io = RobotIO(camera=cam, pan=pan, tof=tof, imu=sim.imu, clock=sim, walker=walker)
+    nav = Navigator(io, profile, cfg, goal_xy=goal, start_pose=(start.x, start.y, start.yaw_rad),
+                    goal_tolerance_m=world.goal.tolerance, telemetry=tele)
+    est_track: list[tuple[float, np.ndarray]] = [(sim.now(), nav.pose.copy())]
+
+    def on_cycle(rec: Any) -> None:
+        est_track.append((sim.now(), nav.pose.copy()))
+        if progress is not None:
+            progress(rec, nav)
+        if tele is not None:
+            p = sim.true_base_pose()
+            tele.pose(sim.now(), *nav.pose, source="odom")
+            tele.pose(sim.now(), float(p[0]), float(p[1]), float(p[5]), source="truth")
+
+    walker.stand(0.3)
+    status = nav.run(max_time_s=max_time_s, on_cycle=on_cycle)
+    walker.stand(0.3)  # the robot stops: let it settle, then measure
+    recorder()
+    wm = recorder.result()
+
+    p = sim.true_base_pose()
+    true_xy = p[:2]
+    goal_dist = float("nan") if goal is None else float(np.hypot(*(goal - true_xy)))
+    traj = np.asarray(samples["true"]) if samples["true"] else np.zeros((0, 3))
+    min_clear = _min_clearance(world, traj)
+    collisions = _count_events(recorder)
+    fell = bool(wm.fell) or status is NavStatus.FELL
+    metrics: dict[str, Any] = {
+        "status": str(status),
+        "reached_goal": bool(goal is not None and goal_dist <= world.goal.tolerance),
+        "goal_distance_m": goal_dist,
+        "collisions": collisions,
+        "falls": int(fell),
+        "sim_time_s": float(sim.now()),
+        "distance_walked_m": float(wm.path_length_m),
+        "min_clearance_m": min_clear,
+        "cycles": len(nav.cycles),
+        "vision_ms_median": _median([c.vision_ms for c in nav.cycles]),
+        "plan_ms_median": _median([c.plan_ms for c in nav.cycles]),
+        "odometry_drift_m": float(np.hypot(*(nav.pose[:2] - true_xy))),
+        "world": world.name,
+        "seed": int(seed),
+        "gait": gait,
+        "gaits_used": sorted(set(walker.gaits_used)),
+        "planner_mode": cfg.planning.mode,
+        "wall_time_s": time.perf_counter() - wall0,
+        "collision_geoms": list(wm.collision_geoms),
+        "fall_reason": wm.fall_reason,
+    }
+    result = RunResult(metrics=metrics, navigator=nav, out_dir=None if out_dir is None else Path(out_dir),
+                       traj_t=np.asarray(samples["t"]), traj_true=traj,
+                       traj_est=np.array([e[1] for e in est_track]))
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json) + "\n")
+        from quadnav.viz.report import write_report
+
+        gt = np.concatenate(walker.timeline_t) if walker.timeline_t else None
+        gc = np.concatenate(walker.timeline_contacts) if walker.timeline_contacts else None
+        write_report(out / "report.html", title=f"quadnav run: {world.name} (seed {seed})", metrics=metrics,
+                     world=world, cycles=nav.cycles, events=nav.events, traj_t=result.traj_t,
+                     traj_true=traj, traj_est=result.traj_est, goal=goal, gait_t=gt, gait_contacts=gc,
+                     feet_true=np.asarray(samples["feet"]) if samples["feet"] else None, frames=frames,
+                     rendering_note=note,
+                     body_size=(profile.body_length_m, profile.body_width_m))
+    if renderer is not None:
+        renderer.close()
+    return result
+
+
+def _intrinsics(cfg: Config) -> Any:
+    from quadnav.types import CameraIntrinsics
+
+    c = cfg.camera
+    return CameraIntrinsics(fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy, width=c.width, height=c.height,
+                            baseline_m=c.baseline_m)
+
+
+def _jpeg(rgb: np.ndarray) -> bytes:
+    import cv2
+
+    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 70])
+    return bytes(buf) if ok else b""
+
+
+def _json(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def _min_clearance(world: Any, traj: np.ndarray) -> float:
+    """Smallest distance [m] between the body centre and any obstacle footprint."""
+    polys = world.obstacle_polygons()
+    if not polys or len(traj) == 0:
+        return float("nan")
+    import shapely
+
+    pts = shapely.points(traj[:, :2])
+    union = shapely.union_all(polys)
+    return float(np.min(shapely.distance(pts, union)))
+
+
+def _count_events(recorder: Any) -> int:
+    """Number of distinct collision episodes (runs of consecutive colliding samples)."""
+    # WalkRecorder counts colliding ticks; an episode is a maximal run of them. It does not keep
+    # the per-tick flags, so approximate episodes by the distinct geom pairs involved.
+    res = recorder.result()
+    return int(len(res.collision_geoms)) if res.collision_ticks else 0
+
+
+class _DropoutCamera:
+    """Fault injection: all depth invalid after ``after_s`` (a dead or covered camera)."""
+
+    def __init__(self, cam: Any, clock: Any, after_s: float) -> None:
+        self._cam, self._clock, self._after = cam, clock, float(after_s)
+        self.intrinsics = cam.intrinsics
+
+    def capture(self) -> Any:
+        from quadnav.types import DepthFrame
+
+        f = self._cam.capture()
+        if self._clock.now() < self._after:
+            return f
+        return DepthFrame(np.full_like(f.depth, np.nan), f.intrinsics, f.T_body_camera, f.pan_rad, f.stamp_s, f.color)
+
+
+class _PhantomTof:
+    """Fault injection: the ToF sees something at ``range_m`` after ``after_s``."""
+
+    def __init__(self, tof: Any, clock: Any, after_s: float, range_m: float) -> None:
+        self._tof, self._clock, self._after, self._r = tof, clock, float(after_s), float(range_m)
+
+    def read(self) -> Any:
+        from quadnav.drivers.base import RangeReading
+
+        if self._clock.now() >= self._after:
+            return RangeReading(self._r, "ok", self._clock.now())
+        return self._tof.read()
+
+
+def _inject_faults(cam: Any, tof: Any, clock: Any, faults: dict[str, Any]) -> tuple[Any, Any]:
+    known = {"camera_dropout_after_s", "tof_obstacle_after_s", "tof_range_m"}
+    bad = set(faults) - known
+    if bad:
+        from quadnav.errors import InvalidInput
+
+        raise InvalidInput(f"unknown fault {sorted(bad)[0]!r}; known: {sorted(known)}")
+    if "camera_dropout_after_s" in faults:
+        cam = _DropoutCamera(cam, clock, faults["camera_dropout_after_s"])
+    if "tof_obstacle_after_s" in faults:
+        tof = _PhantomTof(tof, clock, faults["tof_obstacle_after_s"], faults.get("tof_range_m", 0.15))
+    return cam, tof

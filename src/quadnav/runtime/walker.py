@@ -1,0 +1,190 @@
+"""The :class:`~quadnav.runtime.navigator.Walker` built on quadnav's gait: plan_gait + execute_plan.
+
+It works on anything that offers the leg-servo and clock Protocols plus the onboard signals
+:func:`quadnav.gait.execution.execute_plan` needs (IMU, foot contacts, joint angles): the MuJoCo
+:class:`~quadnav.sim.robot.SimRobot` or a hardware bundle. The pose it reports is the executor's
+leg odometry + IMU estimate; no ground truth.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from quadnav.errors import InvalidInput, QuadnavError
+from quadnav.gait.execution import execute_plan
+from quadnav.gait.gait import plan_gait, plan_spot_turn
+from quadnav.planning import bezier_from_polyline
+from quadnav.runtime.navigator import WalkResult, _pose_compose
+from quadnav.types import BezierPath, HeightMap
+
+__all__ = ["GaitWalker"]
+
+
+def _rotate_path(path: BezierPath, angle: float) -> BezierPath:
+    """Express a path given in frame A in frame B = A rotated by ``angle`` about the origin."""
+    c, s = math.cos(angle), math.sin(angle)
+    R = np.array([[c, s], [-s, c]])
+    return BezierPath(path.control_points @ R.T, frame=path.frame)
+
+
+class GaitWalker:
+    """Walk Bezier paths and turn on the spot with the procedural gait.
+
+    Parameters
+    ----------
+    robot : SimRobot or hardware bundle
+        LegServos + Clock + ``imu`` + ``foot_contacts``.
+    profile : RobotProfile
+    gait : {"crawl", "trot", "rough", "auto"}
+        ``auto`` walks with ``crawl`` on flat paths and ``rough`` where the height map under the
+        path changes by more than ``rough_threshold_m``.
+    speed_mps : float, optional
+        Gait speed (default: the gait's preset).
+    turn_in_place_deg : float
+        A path whose first heading differs from the body's by more than this starts with a
+        spot turn.
+    tick_hook : callable, optional
+        ``hook(robot)`` after every control tick (evaluators record ground truth here).
+    check_every : int
+        Ticks between two ``stop_check`` polls.
+    leveling : {"always", "rough", "never"}
+        When to run the IMU self-levelling loop: ``rough`` only with the rough-terrain gait
+        (slopes, stairs). On flat ground its integrator fought the steering feedback across
+        chained plans and tipped the robot in simulation, so it stays off there by default.
+    """
+
+    def __init__(self, robot: Any, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
+                 turn_in_place_deg: float = 25.0, rough_threshold_m: float = 0.03,
+                 tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
+                 leveling: str = "rough") -> None:
+        if gait not in ("crawl", "trot", "rough", "auto"):
+            raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
+        self.robot = robot
+        self.profile = profile
+        self.gait = gait
+        self.speed_mps = speed_mps
+        self.turn_in_place_rad = math.radians(turn_in_place_deg)
+        self.rough_threshold_m = rough_threshold_m
+        self.tick_hook = tick_hook
+        self.check_every = max(1, int(check_every))
+        if leveling not in ("always", "rough", "never"):
+            raise InvalidInput(f"leveling must be 'always', 'rough' or 'never', got {leveling!r}")
+        self.leveling = leveling
+        #: (t, contacts (4,)) samples of every executed plan, for the gait timeline
+        self.timeline_t: list[np.ndarray] = []
+        self.timeline_contacts: list[np.ndarray] = []
+        self.gaits_used: list[str] = []
+
+    # -------------------------------------------------------------------------------------------
+    def _choose_gait(self, path: BezierPath, hm: HeightMap | None, distance_m: float) -> str:
+        if self.gait != "auto":
+            return self.gait
+        if hm is None or "elevation" not in hm:
+            return "crawl"
+        pts = path.sample(24)
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        pts = pts[s <= distance_m + 0.3]
+        cells = hm.xy_to_cell(pts)
+        ok = hm.in_bounds(cells)
+        z = np.asarray(hm["elevation"])[cells[ok, 0], cells[ok, 1]]
+        z = z[np.isfinite(z)]
+        if z.size and (np.max(z) - np.min(z)) > self.rough_threshold_m:
+            return "rough"
+        return "crawl"
+
+    def _run(self, plan: Any, stop_check: Callable[[], str], gait: str) -> tuple[Any, str]:
+        reason = {"why": ""}
+        every = self.check_every
+
+        def on_tick(i: int, robot: Any) -> bool:
+            if self.tick_hook is not None:
+                self.tick_hook(robot)
+            if i % every == 0 and not reason["why"]:
+                reason["why"] = stop_check() or ""
+            return bool(reason["why"])
+
+        level = self.leveling == "always" or (self.leveling == "rough" and gait == "rough")
+        res = execute_plan(self.robot, plan, self.profile, on_tick=on_tick, leveling=level)
+        self.timeline_t.append(np.asarray(res.t))
+        self.timeline_contacts.append(np.asarray(res.contacts))
+        why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
+        return res, why
+
+    @staticmethod
+    def _delta(res: Any) -> tuple[np.ndarray, float, float]:
+        od = np.asarray(res.odometry_pose)
+        if len(od) == 0:
+            return np.zeros(3), 0.0, 0.0
+        p0, p1 = od[0], od[-1]
+        c, s = math.cos(p0[5]), math.sin(p0[5])
+        d = p1[:2] - p0[:2]
+        delta = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], p1[5] - p0[5]])
+        dist = float(np.sum(np.hypot(*np.diff(od[:, :2], axis=0).T))) if len(od) > 1 else 0.0
+        rpy = np.asarray(res.imu_rpy)
+        tilt = float(np.max(np.hypot(rpy[:, 0], rpy[:, 1]))) if len(rpy) else 0.0
+        return delta, dist, tilt
+
+    # -------------------------------------------------------------------------------------------
+    def turn(self, angle_rad: float, *, stop_check: Callable[[], str]) -> WalkResult:
+        """Spot turn by ``angle_rad`` (positive = left)."""
+        if abs(angle_rad) < 1e-3:
+            return WalkResult(np.zeros(3), 0.0)
+        plan = plan_spot_turn(float(angle_rad), self.profile, gait="crawl")
+        res, why = self._run(plan, stop_check, "crawl")
+        delta, dist, tilt = self._delta(res)
+        return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
+
+    def walk(self, path: BezierPath, *, distance_m: float, heightmap: HeightMap | None,
+             stop_check: Callable[[], str]) -> WalkResult:
+        """Walk ``distance_m`` along ``path`` (body frame at the start, starting at the robot)."""
+        if not (distance_m > 0 and math.isfinite(distance_m)):
+            raise InvalidInput(f"distance_m must be positive, got {distance_m}")
+        # Start the curve exactly at the body origin (the planner starts at a cell centre).
+        cp = np.array(path.control_points)
+        cp[0, 0] = (0.0, 0.0)
+        path = BezierPath(cp, frame=path.frame)
+        total = np.zeros(3)
+        dist_total, tilt_max = 0.0, 0.0
+        tangent = path.derivative(0.0)[0]
+        heading = math.atan2(tangent[1], tangent[0])
+        if abs(heading) > self.turn_in_place_rad:
+            tr = self.turn(heading, stop_check=stop_check)
+            total = _pose_compose(total, tr.delta_pose)
+            tilt_max = tr.max_tilt_rad
+            if tr.stopped:
+                return WalkResult(total, tr.distance_m, tr.stopped, tilt_max, {"gait": "turn"})
+            path = _rotate_path(path, total[2])
+        gait = self._choose_gait(path, heightmap, distance_m)
+        self.gaits_used.append(gait)
+        try:
+            plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps,
+                             terrain=heightmap if gait == "rough" else None,
+                             stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+        except QuadnavError:
+            if gait != "rough" or heightmap is None:
+                raise
+            # No safe terrain foothold: the flat-ground plan is the next best thing.
+            plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps,
+                             stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+        res, why = self._run(plan, stop_check, gait)
+        delta, dist, tilt = self._delta(res)
+        # The walk's delta is in the rotated frame if we turned first; compose in order.
+        total = _pose_compose(total, delta)
+        return WalkResult(total, dist_total + dist, why, max(tilt_max, tilt),
+                          {"gait": gait, "ik_clipped_ticks": res.ik_clipped_ticks,
+                           "servo_stats": res.servo_stats})
+
+    def stand(self, duration_s: float) -> None:
+        """Hold the stance (the servos keep their last targets) while time passes."""
+        dt = 0.02
+        n = max(1, int(round(duration_s / dt)))
+        for _ in range(n):
+            self.robot.sleep(dt)
+            if self.tick_hook is not None:
+                self.tick_hook(self.robot)
+
+
