@@ -64,6 +64,7 @@ import numpy as np
 
 from quadnav.conventions import FL, FR, LEG_NAMES, RL, RR
 from quadnav.errors import InvalidInput, Unreachable
+from quadnav.gait import _gait_kernels as _K
 from quadnav.gait.presets import GAIT_NAMES, GaitPreset, get_preset
 from quadnav.gait.terrain import Terrain, as_terrain, choose_foothold
 from quadnav.types import BezierPath, GaitPlan, HeightMap
@@ -212,6 +213,9 @@ class _Track:
         self.length = float(length)
         self.n = xy.shape[0]
         self.speed_factor = speed_factor  # max foot speed / body speed at each grid point
+        self.xy = np.ascontiguousarray(xy)
+        self.yaw = np.ascontiguousarray(yaw)
+        self._x, self._y, self._yaw = self.xy[:, 0].tolist(), self.xy[:, 1].tolist(), self.yaw.tolist()
 
     def index(self, s: float) -> float:
         return (s - self.s0) / _DS
@@ -226,47 +230,34 @@ class _Track:
         yaw = self.yaw[i] * (1 - w) + self.yaw[i + 1] * w
         return xy, yaw
 
+    def pose1(self, s: float) -> tuple[float, float, float]:
+        """Scalar :meth:`pose`: (x, y, yaw) at progress ``s``."""
+        f = (s - self.s0) / _DS
+        f = 0.0 if f < 0.0 else min(f, self.n - 1.000001)
+        i = int(f)
+        w = f - i
+        x, y, yaw = self._x, self._y, self._yaw
+        return (x[i] + (x[i + 1] - x[i]) * w, y[i] + (y[i + 1] - y[i]) * w, yaw[i] + (yaw[i + 1] - yaw[i]) * w)
+
     def to_world(self, s: float, local_xy: np.ndarray) -> np.ndarray:
-        """Gait-frame point(s) (..., 2) at progress ``s`` to path-frame xy."""
-        xy, yaw = self.pose(s)
-        c, sn = math.cos(yaw[0]), math.sin(yaw[0])
+        """Gait-frame point(s) (..., 2) at progress ``s`` to path-frame xy, shape (M, 2)."""
+        x, y, yaw = self.pose1(s)
+        c, sn = math.cos(yaw), math.sin(yaw)
         p = np.atleast_2d(np.asarray(local_xy, dtype=np.float64))
-        return np.stack([xy[0, 0] + c * p[..., 0] - sn * p[..., 1], xy[0, 1] + sn * p[..., 0] + c * p[..., 1]], -1)
+        return np.stack([x + c * p[..., 0] - sn * p[..., 1], y + sn * p[..., 0] + c * p[..., 1]], -1)
 
     def offset(self, s: float, world_xy: np.ndarray, nominal: np.ndarray) -> float:
         """Ground-plane distance [m] of a foot at ``world_xy`` from ``nominal`` in the gait frame at ``s``."""
-        xy, yaw = self.pose(s)
-        c, sn = math.cos(yaw[0]), math.sin(yaw[0])
-        dx, dy = world_xy[0] - xy[0, 0], world_xy[1] - xy[0, 1]
+        x, y, yaw = self.pose1(s)
+        c, sn = math.cos(yaw), math.sin(yaw)
+        dx, dy = float(world_xy[0]) - x, float(world_xy[1]) - y
         return math.hypot(c * dx + sn * dy - nominal[0], -sn * dx + c * dy - nominal[1])
 
     def exit_s(self, world_xy: np.ndarray, nominal: np.ndarray, s_from: float, radius: float) -> float:
         """First progress ``s >= s_from`` at which the foot leaves its region (``inf`` if not on the grid)."""
-        if self.offset(s_from, world_xy, nominal) > radius:
-            return s_from
-        i0 = int(math.floor(self.index(s_from))) + 1
-        if i0 >= self.n:
-            return math.inf
-        step = 256
-        prev_s, prev_e = s_from, self.offset(s_from, world_xy, nominal) - radius
-        while i0 < self.n:
-            i1 = min(i0 + step, self.n)
-            dx = world_xy[0] - self.xy[i0:i1, 0]
-            dy = world_xy[1] - self.xy[i0:i1, 1]
-            c, sn = self.c[i0:i1], self.sn[i0:i1]
-            e = np.hypot(c * dx + sn * dy - nominal[0], -sn * dx + c * dy - nominal[1]) - radius
-            hit = np.flatnonzero(e > 0)
-            if hit.size:
-                k = int(hit[0])
-                s_k = self.s0 + (i0 + k) * _DS
-                if k > 0:
-                    prev_s, prev_e = s_k - _DS, float(e[k - 1])
-                ek = float(e[k])
-                return prev_s + (s_k - prev_s) * (-prev_e) / max(ek - prev_e, 1e-12)
-            prev_s, prev_e = self.s0 + (i1 - 1) * _DS, float(e[-1])
-            i0 = i1
-            step *= 2
-        return math.inf
+        return float(_K.exit_kernel(self.xy[:, 0], self.xy[:, 1], self.yaw, self.c, self.sn, self.s0, _DS,
+                                    float(world_xy[0]), float(world_xy[1]), float(nominal[0]), float(nominal[1]),
+                                    float(s_from), float(radius)))
 
 
 def _path_track(path: BezierPath, foot_xy: np.ndarray) -> _Track:
@@ -430,7 +421,10 @@ class _Planner:
         return self.track.exit_s(xy, self.nominal[leg], s_from, self.r)
 
     def _nominal_at(self, leg: int, s_mid: float) -> np.ndarray:
-        return self.track.to_world(s_mid, self.nominal[leg])[0]
+        x, y, yaw = self.track.pose1(s_mid)
+        c, sn = math.cos(yaw), math.sin(yaw)
+        nx, ny = self.nominal[leg]
+        return np.array([x + c * nx - sn * ny, y + sn * nx + c * ny])
 
     def _inside_at_landing(self, leg: int, s_land: float, s_mid: float, e: float) -> tuple[np.ndarray, float]:
         """Pull the mid-stance point back until the foot is inside its region at touchdown."""
@@ -1024,12 +1018,14 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     knots_d = [d0]
     if p.static:
         inset = p.stability_margin_m + 0.004
+        by_leg = [[st for st in steps if st.leg == leg] for leg in range(4)]
+        lifts = [np.array([st.t_lift for st in b]) for b in by_leg]
         for st in steps:
             for tk in (st.t_lift, st.t_land):
                 k = min(int(round(tk * control_hz)), n - 1)
                 # Feet at that instant: the swing leg is excluded; others are in stance (static gait).
                 sup = [j for j in range(4) if j != st.leg]
-                fxy = _feet_at(steps, state.feet_world, sup, tk)
+                fxy = _feet_at(by_leg, lifts, state.feet_world, sup, tk)
                 cb = _interp_rows(t, com_base, tk)
                 knots_t.append(tk)
                 knots_d.append(_project_into(fxy, cb, inset) - cb)
@@ -1098,15 +1094,17 @@ def _interp_rows(t: np.ndarray, a: np.ndarray, tk: float) -> np.ndarray:
     return np.array([np.interp(tk, t, a[:, 0]), np.interp(tk, t, a[:, 1])])
 
 
-def _feet_at(steps: list[_Step], initial: np.ndarray, legs: list[int], tk: float) -> np.ndarray:
-    """xy of the stance feet ``legs`` at time ``tk`` (last touchdown at or before it)."""
+def _feet_at(by_leg: list[list[_Step]], lifts: list[np.ndarray], initial: np.ndarray, legs: list[int],
+             tk: float) -> np.ndarray:
+    """xy of the feet ``legs`` at time ``tk``: the last touchdown at or before it (lift-off point mid-swing)."""
     out = []
     for leg in legs:
-        pos = np.asarray(initial[leg, :2], dtype=np.float64)
-        for st in steps:
-            if st.leg == leg and st.t_lift <= tk + 1e-9:
-                pos = st.p1[:2] if st.t_land <= tk + 1e-9 else st.p0[:2]
-        out.append(pos)
+        k = int(np.searchsorted(lifts[leg], tk + 1e-9, side="right")) - 1
+        if k < 0:
+            out.append(np.asarray(initial[leg, :2], dtype=np.float64))
+        else:
+            st = by_leg[leg][k]
+            out.append(st.p1[:2] if st.t_land <= tk + 1e-9 else st.p0[:2])
     return np.array(out)
 
 
