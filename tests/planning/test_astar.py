@@ -176,3 +176,22 @@ def test_returned_path_never_enters_an_inflated_cell(seed, mode, explore, half_w
     # no diagonal corner cutting past an inflated cell
     a, b = res.cells[:-1][diag], res.cells[1:][diag]
     assert not cm.inflated[a[:, 0], b[:, 1]].any() and not cm.inflated[b[:, 0], a[:, 1]].any()
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 100_000), c=st.floats(1.0, 40.0))
+def test_paper_exact_branch_and_bound_on_larger_maps_with_strong_clearance_weight(seed, c):
+    rng = np.random.default_rng(seed)
+    hm = random_heightmap(rng, 26, 24, p_wall=0.04, res=0.1, rough=True, blobs=True)
+    cm = build_costmap(hm, robot_half_width_m=0.05, inflation_radius_m=0.4)
+    free = np.argwhere(~cm.inflated)
+    if len(free) < 2:
+        return
+    s, g = (tuple(int(v) for v in free[k]) for k in rng.choice(len(free), 2, replace=False))
+    gm = point_goal_mask(cm, g)
+    oracle = paper_levels_optimum(cm, s, gm, a=1.0, c=c, d=1.0)
+    out = paper_exact_search(cm, s, gm, goal_cell=g, a=1.0, c=c, d=1.0)
+    if math.isinf(oracle):
+        assert out.status is PlanStatus.NO_PATH
+    else:
+        assert out.objective == pytest.approx(oracle, abs=1e-9)

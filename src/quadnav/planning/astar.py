@@ -295,12 +295,14 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
     ``L*``, so ``D(L*) - c*L* <= a*g(P*) + d*k(P*) - c*f(P*) = J*``. Conversely, the path
     ``P_L`` achieving ``D(L)`` has ``f(P_L) >= L``, so ``J* <= J(P_L) <= D(L) - c*L``. ∎
 
-    Only a few levels need a search. ``D`` is non-decreasing in ``L``. Sweeping upwards, the
-    search at level ``L`` returns a path with minimum clearance ``m >= L``; every level in
-    ``[L, m]`` has the same ``D`` and the best of them is ``m``, so the next level to try is the
-    next clearance value above ``m``. The sweep stops when no path exists or when
-    ``D(L) - c*L_max >= best`` (``L_max``: the largest clearance any path can keep, bounded by
-    the start's and the goal cells' clearance), since no higher level can then do better.
+    Only a few levels need a search (branch and bound). ``D`` is non-decreasing in ``L``, and
+    the search at level ``L`` returns a path with minimum clearance ``m >= L``: every level in
+    ``[L, m]`` has the same ``D`` and the best of them is ``m``, which is recorded. A range of
+    untried levels ``[L1, L2]`` whose ``D`` is known to be at least ``D1`` (the ``D`` of a level
+    below ``L1``) cannot beat the best when ``D1 - c*L2 >= best`` and is pruned; otherwise its
+    middle level is searched and the range split around ``[L, m]``. An infeasible level makes
+    every higher level infeasible. Candidate levels are the clearances of cells reachable from
+    the start, up to ``L_max`` = min(clearance of the start, largest clearance of a goal cell).
     The returned path is the one whose ``J`` (evaluated by :func:`path_terms`) is lowest.
 
     ``goal_mask`` alone defines the goal set (``goal_cell``, ``explore`` and
@@ -350,18 +352,29 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
     goal_flat = goal_flat[np.isfinite(htab[goal_flat])]
     start_mask = np.zeros(n, np.uint8)
     start_mask[s_flat] = 1
-    level = -np.inf
+    cl_flat = cl.ravel()
+    # Candidate levels: clearances of cells reachable from the start, up to L_max.
+    levels = np.unique(cl_flat[np.isfinite(htab)])
+    levels = levels[levels <= l_max]
     best_cells: np.ndarray | None = None
     best_j = np.inf
     sweeps = 0
-    cl_flat = cl.ravel()
-    while True:
+
+    class _Stop(Exception):
+        pass
+
+    stop: list[SearchOutcome] = []
+
+    def evaluate(level: float):
+        """D(level) by a backward A*; (D, f of its path, cells) or None when infeasible."""
+        nonlocal total, sweeps
         sources = goal_flat[cl_flat[goal_flat] >= level]
         if sources.size == 0:
-            break
+            return None
         budget = max_expansions - total
         if budget <= 0:
-            return _budget_exceeded(total, f"paper_exact: expansion budget used up after {sweeps} sweeps")
+            stop.append(_budget_exceeded(total, f"paper_exact: expansion budget used up after {sweeps} sweeps"))
+            raise _Stop
         out = _run(grid, ws, -1, start_mask, (si, sj), explore=False, mode="additive", heuristic="euclidean",
                    minkowski_p=2.0, a=a, b=1.0, c=0.0, d=d, tol=0.0, min_clear=level, max_expansions=budget,
                    deadline=deadline, record=record_expanded, htab=htab, starts=sources)
@@ -370,20 +383,43 @@ def paper_exact_search(costmap: CostMap, start_cell, goal_mask: np.ndarray, *, g
         if out.expanded is not None:
             expanded_all.append(out.expanded)
         if out.status is PlanStatus.BUDGET_EXCEEDED:
-            return _budget_exceeded(total, f"paper_exact: budget exceeded in sweep {sweeps}")
+            stop.append(_budget_exceeded(total, f"paper_exact: budget exceeded in sweep {sweeps}"))
+            raise _Stop
         if out.status is PlanStatus.NO_PATH:
-            break
+            return None
         cells = out.cells[::-1].copy()  # searched goal -> start
         terms = path_terms(costmap, cells)
-        j = objective_value(terms, "paper_exact", a=a, c=c, d=d)
-        if j < best_j:
-            best_j, best_cells = j, cells
-        d_level = a * terms["g"] + d * terms["k"]
-        if c == 0 or d_level - c * l_max >= best_j:
-            break
-        level = float(np.nextafter(terms["f"], np.inf))
-        if level > l_max:
-            break
+        return a * terms["g"] + d * terms["k"], terms["f"], cells
+
+    try:
+        first = evaluate(-np.inf)
+        if first is not None:
+            d0, m0, best_cells = first
+            best_j = d0 - c * m0
+            # Branch and bound over level index ranges [lo, hi] whose D is known to be >= d_left.
+            top = len(levels) - 1  # levels above `top` are known to be infeasible
+            stack = [(int(np.searchsorted(levels, m0, side="right")), top, d0)]
+            while stack and c > 0:
+                lo, hi, d_left = stack.pop()
+                hi = min(hi, top)
+                if lo > hi or d_left - c * levels[hi] >= best_j:
+                    continue  # no level in the range can beat the best
+                mid = (lo + hi) // 2
+                r = evaluate(float(levels[mid]))
+                if r is None:
+                    top = mid - 1
+                    stack.append((lo, mid - 1, d_left))
+                    continue
+                dm, m, cells = r
+                if dm - c * m < best_j:
+                    best_j, best_cells = dm - c * m, cells
+                # every level in [levels[mid], m] has D = dm; the best of them is m (recorded)
+                stack.append((int(np.searchsorted(levels, m, side="right")), hi, dm))
+                stack.append((lo, mid - 1, d_left))
+    except _Stop:
+        return stop[0]
+    if best_cells is not None:
+        best_j = objective_value(path_terms(costmap, best_cells), "paper_exact", a=a, c=c, d=d)
     exp = None
     if record_expanded and expanded_all:
         exp = np.concatenate(expanded_all)
