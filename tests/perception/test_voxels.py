@@ -16,7 +16,7 @@ from quadnav.types import VoxelGrid
 
 
 def accumulate_reference(points, floor, origin, w, shape):
-    """numpy version of the paper's first loop."""
+    """numpy version of the paper's first loop (G is -inf in empty voxels until the occupancy pass)."""
     idx = np.floor((points.astype(np.float64) - origin) / w)
     ok = np.all(np.isfinite(idx), axis=1) & np.all(idx >= 0, axis=1) & np.all(idx < np.array(shape), axis=1)
     i, j, k = idx[ok].astype(np.int64).T
@@ -24,7 +24,6 @@ def accumulate_reference(points, floor, origin, w, shape):
     np.add.at(D, (i, j, k), 1)
     G = np.full(shape, -np.inf, np.float32)
     np.maximum.at(G, (i, j, k), points[ok, 2])
-    G[D == 0] = np.nan
     Fc = np.zeros(shape, np.int32)
     np.add.at(Fc, (i, j, k), floor[ok].astype(np.int32))
     return D, G, Fc
@@ -145,6 +144,7 @@ def test_voxel_grid_and_height_map_equal_the_pipeline():
     assert isinstance(vg, VoxelGrid)
     np.testing.assert_array_equal(vg.density, res.voxels.density)
     np.testing.assert_array_equal(vg.occupied, res.voxels.occupied)
+    assert np.array_equal(np.isnan(vg.max_height), vg.density == 0)  # NaN exactly where empty
     hm = height_map_from_voxels(vg, sensor_xy=tuple(sensor[:2]))
     e_ref, e = hm["elevation"], res.heightmap["elevation"]
     np.testing.assert_array_equal(np.isnan(e_ref), np.isnan(e))

@@ -57,13 +57,17 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
     """Accumulate (N, 3) points into density D, max-height G and floor-count Fc grids.
 
     The paper's first loop: voxel index ``floor((p - origin) / w)``; points outside the grid
-    are dropped. ``floor`` (N,) uint8 flags floor points (``Fc`` counts them per voxel).
+    are dropped. ``floor`` (N,) uint8 flags floor points (``Fc`` counts them per voxel). ``G``
+    must start at -inf (:func:`occupancy_heightmap_kernel` turns the empty voxels' -inf to NaN).
     """
     nx, ny, nz = D.shape
     Df = D.reshape(D.size)
     Gf = G.reshape(G.size)
     Ff = Fc.reshape(Fc.size)
     inv = 1.0 / w
+    fnx = float(nx)
+    fny = float(ny)
+    fnz = float(nz)
     for n in range(points.shape[0]):
         px = points[n, 0]
         py = points[n, 1]
@@ -71,17 +75,11 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
         fi = (px - ox) * inv
         fj = (py - oy) * inv
         fk = (pz - oz) * inv
-        if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0):  # rejects NaN
+        if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0 and fi < fnx and fj < fny and fk < fnz):  # rejects NaN
             continue
-        i = int(fi)
-        j = int(fj)
-        k = int(fk)
-        if i >= nx or j >= ny or k >= nz:
-            continue
-        idx = (i * ny + j) * nz + k
-        dn = Df[idx] + 1
-        Df[idx] = dn
-        if dn == 1 or pz > Gf[idx]:
+        idx = (int(fi) * ny + int(fj)) * nz + int(fk)
+        Df[idx] += 1
+        if pz > Gf[idx]:
             Gf[idx] = pz
         if floor[n]:
             Ff[idx] += 1
@@ -107,6 +105,9 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
     Gf = G.reshape(G.size)
     Ff = Fc.reshape(Fc.size)
     inv = 1.0 / w
+    fnx = float(nx)
+    fny = float(ny)
+    fnz = float(nz)
     r00 = T[0, 0]
     r01 = T[0, 1]
     r02 = T[0, 2]
@@ -136,17 +137,11 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
             fi = (bx - ox) * inv
             fj = (by - oy) * inv
             fk = (bz - oz) * inv
-            if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0):
+            if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0 and fi < fnx and fj < fny and fk < fnz):
                 continue
-            i = int(fi)
-            j = int(fj)
-            k = int(fk)
-            if i >= nx or j >= ny or k >= nz:
-                continue
-            idx = (i * ny + j) * nz + k
-            dn = Df[idx] + 1
-            Df[idx] = dn
-            if dn == 1 or bz > Gf[idx]:
+            idx = (int(fi) * ny + int(fj)) * nz + int(fk)
+            Df[idx] += 1
+            if bz > Gf[idx]:
                 Gf[idx] = bz
             if has_floor:
                 vr = cy + fy * (sin_r * xn + cos_r * yn)
@@ -182,6 +177,7 @@ def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_m
             for k in range(nz):
                 d = D[i, j, k]
                 if d == 0:
+                    G[i, j, k] = nan  # empty: -inf from the accumulation becomes NaN
                     continue
                 dens += d
                 if paper_index:

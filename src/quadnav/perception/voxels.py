@@ -41,8 +41,11 @@ class GridSpec:
         self.shape = shape
 
     def empty(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Fresh (D, G, Fc) accumulators: int32 zeros, float32 NaN, int32 zeros."""
-        return (np.zeros(self.shape, np.int32), np.full(self.shape, np.nan, np.float32),
+        """Fresh (D, G, Fc) accumulators: int32 zeros, float32 -inf, int32 zeros.
+
+        :func:`occupancy` turns ``G`` of the empty voxels into NaN.
+        """
+        return (np.zeros(self.shape, np.int32), np.full(self.shape, -np.inf, np.float32),
                 np.zeros(self.shape, np.int32))
 
 
@@ -73,7 +76,10 @@ def grid_spec(*, voxel_size_m: float = 0.05, grid_size_m: float = 6.0,
 
 def occupancy(D: np.ndarray, G: np.ndarray, Fc: np.ndarray, spec: GridSpec, *, sensor_xyz, t_slope: float,
               t_min: float, t_max: float, threshold_mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
-    """Run the occupancy/height-map kernel: (O, column top z, column density, floor G sum, floor voxels)."""
+    """Run the occupancy/height-map kernel: (O, column top z, column density, floor G sum, floor voxels).
+
+    Also sets ``G`` to NaN in the empty voxels (in place).
+    """
     if threshold_mode not in ("sensor_distance", "paper_index"):
         raise InvalidInput(f"threshold_mode must be 'sensor_distance' or 'paper_index', got {threshold_mode!r}")
     for name, v in (("t_slope", t_slope), ("t_min", t_min), ("t_max", t_max)):
