@@ -61,7 +61,7 @@ def plot_plan(costmap: CostMap, result: PlanResult | None = None, simplified: np
     if result is not None:
         if show_expanded and result.expanded is not None and len(result.expanded):
             exy = costmap.cell_to_xy(result.expanded)
-            ax.scatter(exy[:, 0], exy[:, 1], s=1, c="#f6c343", alpha=0.35, linewidths=0, label="expanded")
+            ax.scatter(exy[:, 0], exy[:, 1], s=2, c="#f0a020", alpha=0.45, linewidths=0, marker="s", label="expanded")
         if len(result.waypoints):
             w = result.waypoints
             ax.plot(w[:, 0], w[:, 1], "-", color="#1f77b4", lw=1.0, label="raw path")
