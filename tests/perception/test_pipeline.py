@@ -175,6 +175,12 @@ def test_bad_input():
         perceive([DepthFrame(np.full(f.depth.shape, np.nan, np.float32), f.intrinsics, f.T_body_camera)])
     with pytest.raises(InvalidInput, match="outside"):
         perceive([DepthFrame(f.depth, f.intrinsics, f.T_body_camera, pan_rad=math.radians(-81))])
+    inf = f.depth.copy()
+    inf[3, 4] = np.inf
+    with pytest.raises(InvalidInput, match="infinite"):
+        perceive([DepthFrame(inf, f.intrinsics, f.T_body_camera)])
+    with pytest.raises(InvalidInput, match="all-invalid"):
+        perceive([DepthFrame(np.full(f.depth.shape, 20.0, np.float32), f.intrinsics, f.T_body_camera)])
     with pytest.raises(InvalidInput, match="dtype"):
         DepthFrame(f.depth.astype(np.float64), f.intrinsics, f.T_body_camera)
     with pytest.raises(InvalidInput, match="does not match"):

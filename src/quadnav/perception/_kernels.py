@@ -35,21 +35,30 @@ def vdisparity_kernel(disp, step, n_bins, out):
 
 @njit
 def depth_disparity_vdisp_kernel(depth, fb, min_z, max_z, step, n_bins, disp_out, hist_out):
-    """Fused depth -> disparity (NaN invalid) and v-disparity histogram, one pass."""
+    """Fused depth -> disparity (NaN invalid) and v-disparity histogram, one pass.
+
+    Returns (number of depths within [min_z, max_z], number of infinite depths).
+    """
     H, W = depth.shape
     inv = 1.0 / step
     nan = np.float32(np.nan)
+    n_valid = 0
+    n_inf = 0
     for v in range(H):
         for u in range(W):
             z = depth[v, u]
             if not (z >= min_z and z <= max_z):  # rejects NaN
                 disp_out[v, u] = nan
+                if z == np.inf or z == -np.inf:
+                    n_inf += 1
                 continue
+            n_valid += 1
             d = fb / z
             disp_out[v, u] = d
             k = int(math.floor(d * inv + 0.5))
             if k < n_bins:
                 hist_out[v, k] += 1
+    return n_valid, n_inf
 
 
 @njit

@@ -109,8 +109,13 @@ def depth_to_points(depth: np.ndarray, intrinsics: CameraIntrinsics, *, T_body_c
     return cloud
 
 
-def check_frames(frames: Sequence[DepthFrame], *, max_pan_rad: float = MAX_PAN_RAD) -> list[DepthFrame]:
-    """Validate a list of views: non-empty, DepthFrames, pan within +-``max_pan_rad``, usable depth."""
+def check_frames(frames: Sequence[DepthFrame], *, max_pan_rad: float = MAX_PAN_RAD,
+                 check_depth: bool = True) -> list[DepthFrame]:
+    """Validate a list of views: non-empty, DepthFrames, pan within +-``max_pan_rad``, usable depth.
+
+    ``check_depth=False`` skips the (full-image) inf and all-invalid checks for callers that
+    make them on their own pass over the pixels.
+    """
     if isinstance(frames, DepthFrame):
         frames = [frames]
     frames = list(frames) if frames is not None else []
@@ -122,9 +127,9 @@ def check_frames(frames: Sequence[DepthFrame], *, max_pan_rad: float = MAX_PAN_R
         if not np.isfinite(f.pan_rad) or abs(f.pan_rad) > max_pan_rad + 1e-9:
             raise InvalidInput(f"view {n}: pan angle {np.rad2deg(f.pan_rad):.1f} deg is outside "
                                f"+-{np.rad2deg(max_pan_rad):.0f} deg")
-        if np.isinf(f.depth).any():
+        if check_depth and np.isinf(f.depth).any():
             raise InvalidInput(f"view {n}: depth contains inf (invalid pixels must be NaN)")
-    if all(f.valid_fraction == 0.0 for f in frames):
+    if check_depth and all(f.valid_fraction == 0.0 for f in frames):
         raise InvalidInput("all views have all-invalid depth (no finite positive pixel)")
     return frames
 

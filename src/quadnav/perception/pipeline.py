@@ -128,7 +128,11 @@ def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, m
     n_bins = n_disparity_bins(max_disp, step)
     disp = np.empty(depth.shape, np.float32)
     hist = np.zeros((depth.shape[0], n_bins), np.int32)
-    _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins, disp, hist)
+    n_valid, n_inf = _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins, disp,
+                                                           hist)
+    if n_inf:
+        raise InvalidInput(f"depth contains {n_inf} infinite value(s) (invalid pixels must be NaN)")
+    timings["_valid"] = timings.get("_valid", 0) + n_valid
     if abs(roll_c) > 1e-9:
         disp = derotate_disparity(disp, k, roll_c)
         hist = v_disparity(disp, step_px=step, max_disparity_px=max_disp)
@@ -204,7 +208,8 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
     t_start = time.perf_counter()
     timings = {k: 0.0 for k in ("disparity", "ground", "superpixels", "voxels", "heightmap", "occlusion",
                                 "walls", "tof")}
-    frames = check_frames(frames, max_pan_rad=max_pan_rad)
+    # the all-invalid and inf checks happen in the first (disparity) pass, where they are free
+    frames = check_frames(frames, max_pan_rad=max_pan_rad, check_depth=False)
     tofs = _tof_list(tof)
     if superpixels not in ("auto", "always", "never"):
         raise InvalidInput(f"superpixels must be 'auto', 'always' or 'never', got {superpixels!r}")
@@ -267,6 +272,8 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
             m = floor_mask_from_depth(depth, ground, k, tolerance_m=floor_tolerance_m,
                                       tolerance_per_m=floor_tolerance_per_m, roll_rad=roll_c)
             floorless.append(floorless_depth(depth, m))
+    if timings.pop("_valid", 0) == 0:
+        raise InvalidInput(f"all views have all-invalid depth (nothing within {min_depth_m}-{max_depth_m} m)")
     sensor = np.mean(np.asarray(cam_xyz), axis=0)
     t0 = time.perf_counter()
     O, top, dens, f_sum, f_n = occupancy(D, G, Fc, spec, sensor_xyz=sensor, t_slope=t_slope, t_min=t_min,
