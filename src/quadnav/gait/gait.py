@@ -65,7 +65,7 @@ import numpy as np
 from quadnav.conventions import FL, FR, LEG_NAMES, RL, RR
 from quadnav.errors import InvalidInput, Unreachable
 from quadnav.gait import _gait_kernels as _K
-from quadnav.gait.presets import GAIT_NAMES, GaitPreset, get_preset
+from quadnav.gait.presets import GAIT_NAMES, STEP_SLACK, GaitPreset, get_preset
 from quadnav.gait.terrain import Terrain, as_terrain, choose_foothold
 from quadnav.types import BezierPath, GaitPlan, HeightMap
 
@@ -94,8 +94,6 @@ _DS = 0.002  # arc-length grid of the simulated body [m]
 _EXT = 1.0  # straight extension of the track before the start and after the end [m]
 _SWITCH_HYSTERESIS = 0.02  # a candidate must be 2 % faster to become the reference leg
 _AT_NOMINAL_M = 0.005  # feet closer than this to their target do not step in place
-#: Steps are planned within (1 - STEP_SLACK) * reach_radius_m; the region itself is the full radius.
-STEP_SLACK = 0.1
 
 
 # ---------------------------------------------------------------------------------------------
@@ -837,11 +835,12 @@ def _seg_dist(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
 
 def _resolve(gait: str, *, speed_mps: float | None, step_height_m: float | None, swing_time_s: float | None,
              reach_radius_m: float | None, stability_margin_m: float | None, accel_mps2: float | None,
-             control_hz: float) -> GaitPreset:
+             control_hz: float, shift_time_s: float | None = None) -> GaitPreset:
     p = get_preset(gait)
     changes = {k: v for k, v in {"speed_mps": speed_mps, "step_height_m": step_height_m,
                                  "swing_time_s": swing_time_s, "reach_radius_m": reach_radius_m,
-                                 "stability_margin_m": stability_margin_m, "accel_mps2": accel_mps2}.items()
+                                 "stability_margin_m": stability_margin_m, "accel_mps2": accel_mps2,
+                                 "shift_time_s": shift_time_s}.items()
                if v is not None}
     for k, v in changes.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -849,7 +848,7 @@ def _resolve(gait: str, *, speed_mps: float | None, step_height_m: float | None,
     for k in ("speed_mps", "swing_time_s", "reach_radius_m", "accel_mps2"):
         if k in changes and changes[k] <= 0:
             raise InvalidInput(f"{k} must be positive, got {changes[k]}")
-    for k in ("step_height_m", "stability_margin_m"):
+    for k in ("step_height_m", "stability_margin_m", "shift_time_s"):
         if k in changes and changes[k] < 0:
             raise InvalidInput(f"{k} must be >= 0, got {changes[k]}")
     if isinstance(control_hz, bool) or not isinstance(control_hz, (int, float)) or not (control_hz >= 10.0):
@@ -1129,7 +1128,8 @@ def plan_gait_with_state(path: BezierPath, profile: Any, *, gait: str = "trot", 
                          terrain: HeightMap | Any | None = None, initial_state: GaitState | None = None,
                          stop_distance_m: float | None = None, end_stance: bool = True,
                          body_height_m: float | None = None, stability_margin_m: float | None = None,
-                         accel_mps2: float | None = None) -> tuple[PlannedGait, GaitState]:
+                         accel_mps2: float | None = None,
+                         shift_time_s: float | None = None) -> tuple[PlannedGait, GaitState]:
     """Plan a gait along ``path`` and return it with the state at its end.
 
     Same parameters as :func:`plan_gait`; returns ``(plan, final_state)``.
@@ -1140,7 +1140,7 @@ def plan_gait_with_state(path: BezierPath, profile: Any, *, gait: str = "trot", 
         get_preset(gait)  # raises with the list of names
     p = _resolve(gait, speed_mps=speed_mps, step_height_m=step_height_m, swing_time_s=swing_time_s,
                  reach_radius_m=reach_radius_m, stability_margin_m=stability_margin_m, accel_mps2=accel_mps2,
-                 control_hz=control_hz)
+                 control_hz=control_hz, shift_time_s=shift_time_s)
     ter = as_terrain(terrain, frame=path.frame)
     track = _path_track(path, np.asarray(profile.stance_feet, dtype=np.float64)[:, :2])
     if stop_distance_m is not None:
@@ -1159,7 +1159,8 @@ def plan_gait(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: 
               reach_radius_m: float | None = None, terrain: HeightMap | Any | None = None,
               initial_state: GaitState | None = None, stop_distance_m: float | None = None,
               end_stance: bool = True, body_height_m: float | None = None,
-              stability_margin_m: float | None = None, accel_mps2: float | None = None) -> PlannedGait:
+              stability_margin_m: float | None = None, accel_mps2: float | None = None,
+              shift_time_s: float | None = None) -> PlannedGait:
     """Procedural gait along a Bezier path (paper 4.6), sampled at the control rate.
 
     Parameters
@@ -1191,8 +1192,10 @@ def plan_gait(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: 
         open for the next plan).
     body_height_m : float, optional
         Body origin above the foot sphere centres [m] (default: the profile's stance).
-    stability_margin_m, accel_mps2 : float, optional
-        Static gaits' support margin [m]; start/stop acceleration [m/s^2].
+    stability_margin_m, accel_mps2, shift_time_s : float, optional
+        Static gaits' support margin [m]; start/stop acceleration [m/s^2]; static gaits' time for a
+        body shift between in-place steps (half of it is the minimum four-feet-down window while
+        walking) [s].
 
     Returns
     -------
@@ -1215,7 +1218,7 @@ def plan_gait(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: 
                                 reach_radius_m=reach_radius_m, terrain=terrain, initial_state=initial_state,
                                 stop_distance_m=stop_distance_m, end_stance=end_stance,
                                 body_height_m=body_height_m, stability_margin_m=stability_margin_m,
-                                accel_mps2=accel_mps2)[0]
+                                accel_mps2=accel_mps2, shift_time_s=shift_time_s)[0]
 
 
 def plan_spot_turn(angle_rad: float, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
@@ -1223,8 +1226,8 @@ def plan_spot_turn(angle_rad: float, profile: Any, *, gait: str = "crawl", speed
                    reach_radius_m: float | None = None, terrain: HeightMap | Any | None = None,
                    initial_state: GaitState | None = None, end_stance: bool = True,
                    body_height_m: float | None = None, stability_margin_m: float | None = None,
-                   accel_mps2: float | None = None, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
-                   frame: str = "body") -> PlannedGait:
+                   accel_mps2: float | None = None, shift_time_s: float | None = None, x: float = 0.0,
+                   y: float = 0.0, yaw: float = 0.0, frame: str = "body") -> PlannedGait:
     """Turn on the spot by ``angle_rad`` (positive = counter-clockwise/left) with the same machinery.
 
     The body stays at its position and only yaws; the progress variable is the arc the nominal
@@ -1239,7 +1242,7 @@ def plan_spot_turn(angle_rad: float, profile: Any, *, gait: str = "crawl", speed
     get_preset(gait)
     p = _resolve(gait, speed_mps=speed_mps, step_height_m=step_height_m, swing_time_s=swing_time_s,
                  reach_radius_m=reach_radius_m, stability_margin_m=stability_margin_m, accel_mps2=accel_mps2,
-                 control_hz=control_hz)
+                 control_hz=control_hz, shift_time_s=shift_time_s)
     if initial_state is not None:
         if not isinstance(initial_state, GaitState):
             raise InvalidInput(f"initial_state must be a GaitState, got {type(initial_state).__name__}")

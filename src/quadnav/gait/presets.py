@@ -5,28 +5,33 @@ The paper's speeds (trot 0.5, crawl 0.25, rough 0.1 m/s, Table 1) are the target
 keep them where the geometry and the hobby servos allow it and say so where they do not.
 
 In the paper's algorithm the duty factor is not set directly: a foot in stance crosses its
-reachable region (diameter ``2 * reach_radius_m``) while the body walks on, and the swing lasts
-``swing_time_s``, so on a straight line the stride is ``2 r + v T_sw`` and the duty factor is
-``beta = 2 r / (2 r + v T_sw)``. Trot needs ``beta > 1/2`` (a diagonal pair is down while the
-other swings), crawl ``beta > 3/4`` plus a four-feet-down window per quarter cycle in which the
-body shifts over the next support triangle.
+reachable region (planned within ``r' = 0.9 reach_radius_m``, see ``STEP_SLACK``) while the body
+walks on, and the swing lasts ``swing_time_s``, so on a straight line the stride is
+``2 r' + v T_sw`` and the duty factor ``beta = 2 r' / (2 r' + v T_sw)``. Trot needs the other
+diagonal pair down while one swings (``v T_sw < 2 r'``); static gaits need each quarter cycle to
+hold a swing plus a four-feet-down window of ``shift_time_s / 2`` for the body shift to the next
+support triangle (``GaitPreset.max_speed_mps``). The planner rejects speeds above these limits.
 
-What the presets give on a straight line (``describe_preset``):
+The limit that decides the presets is the servos: a "25 kg.cm" hobby servo turns at about
+7 rad/s without load (``robot.toml``), and a swing must bring the foot forward by a whole
+stride in ``swing_time_s``. Figures below are from ``plan_gait`` on the 5 m S-curve of
+``benchmarks/bench_gait.py`` (peak joint speed = largest change of any joint target per 20 ms).
 
-trot, 0.5 m/s (paper figure)
-    T_sw 0.18 s, r 6 cm: stride 21 cm, cycle 0.42 s (2.4 steps/s per leg), duty 0.57, 4 cm lift.
-    Kinematically consistent; whether 2.2 N.m servos can *track* it is for the simulator to show
-    (a swing needs ~6-9 rad/s at the hip, at the edge of a 7 rad/s servo).
-crawl, 0.12 m/s (paper: 0.25 m/s)
-    T_sw 0.15 s, r 6 cm: stride 13.8 cm, cycle 1.15 s, duty 0.87, 3.5 cm lift. Statically stable
-    with a 2 cm support margin. At 0.25 m/s a static crawl with 6 cm reach would need swings
-    shorter than 0.11 s and leave no time for the body shift between support triangles, so the
-    paper's figure is not reachable by a *statically stable* crawl on this robot; pass
-    ``speed_mps=0.25`` with ``swing_time_s=0.1`` to try (the planner rejects infeasible pairs).
-rough, 0.08 m/s (paper: 0.1 m/s)
-    T_sw 0.3 s, r 5 cm: stride 12.4 cm, cycle 1.55 s, duty 0.81, 6 cm lift above the highest
-    terrain under the swing, lift-first swing, terrain-aware footholds, body height and pitch
-    from the footholds. 0.1 m/s works with ``swing_time_s=0.22`` at a thinner body-shift window.
+trot: 0.3 m/s, T_sw 0.25 s, reach 5 cm, lift 4 cm
+    Stride 16.5 cm, cycle 0.55 s, duty 0.55; peak joint speed 6.6 rad/s; 0.26 m/s average while
+    walking the S-curve (slower in bends). The paper's 0.5 m/s is planned with
+    ``speed_mps=0.5, swing_time_s=0.18, reach_radius_m=0.06`` (0.40 m/s on the S-curve) but needs
+    10.6 rad/s at the hip: beyond these servos (their no-load speed is 7 rad/s).
+crawl: 0.08 m/s, T_sw 0.25 s, reach 6 cm, lift 3.5 cm, margin 2 cm
+    Stride 12.8 cm, cycle 1.6 s, duty 0.84; centre of mass >= 2 cm inside the support triangle;
+    peak joint speed 6.7 rad/s; limit 0.086 m/s with these swings. The paper's 0.25 m/s as a
+    *statically stable* crawl needs ``swing_time_s=0.1, shift_time_s=0.05`` and 16.6 rad/s at the
+    joints (and a 5 cm body shift in 50 ms): not physical for this robot.
+rough: 0.05 m/s, T_sw 0.4 s, reach 5.5 cm, lift 5 cm above the highest terrain under the swing
+    Lift-first swings (20 % of the swing vertical at each end), footholds moved off edges,
+    body height and pitch following the feet, margin 2.5 cm; stride 11.9 cm, cycle 2.4 s,
+    duty 0.83; peak joint speed 6.6 rad/s; limit 0.055 m/s. The paper's 0.1 m/s plans with
+    ``swing_time_s=0.2, shift_time_s=0.1`` (0.093 m/s on the S-curve) but needs 13 rad/s.
 """
 
 from __future__ import annotations
@@ -36,7 +41,11 @@ from typing import Any
 
 from quadnav.errors import InvalidInput
 
-__all__ = ["GaitPreset", "PRESETS", "GAIT_NAMES", "get_preset", "describe_preset"]
+__all__ = ["GaitPreset", "PRESETS", "GAIT_NAMES", "STEP_SLACK", "get_preset", "describe_preset"]
+
+#: Steps are planned within ``(1 - STEP_SLACK) * reach_radius_m``: the margin keeps a foot inside
+#: its region when a step has to wait for another leg's swing or the body changes speed.
+STEP_SLACK = 0.1
 
 
 @dataclass(frozen=True)
@@ -89,13 +98,25 @@ class GaitPreset:
     def duty_factor(self, speed_mps: float | None = None) -> float:
         """Duty factor on a straight line at ``speed_mps`` (default: the preset speed)."""
         v = self.speed_mps if speed_mps is None else speed_mps
-        stance = 2.0 * self.reach_radius_m
+        stance = 2.0 * self.reach_radius_m * (1.0 - STEP_SLACK)
         return stance / (stance + v * self.swing_time_s)
 
     def stride_m(self, speed_mps: float | None = None) -> float:
         """Stride (body travel per cycle) on a straight line [m]."""
         v = self.speed_mps if speed_mps is None else speed_mps
-        return 2.0 * self.reach_radius_m + v * self.swing_time_s
+        return 2.0 * self.reach_radius_m * (1.0 - STEP_SLACK) + v * self.swing_time_s
+
+    def max_speed_mps(self) -> float:
+        """Highest straight-line speed at which the gait keeps its feet down as it must [m/s].
+
+        Trot: a diagonal pair must land before the other lifts, ``v T_sw < 2 r'``; static gaits:
+        a quarter cycle holds a swing and a body-shift window ``w = shift_time_s / 2``,
+        ``v <= r' / (2 (0.75 T_sw + w))``; ``r' = (1 - STEP_SLACK) r``.
+        """
+        r = self.reach_radius_m * (1.0 - STEP_SLACK)
+        if self.static:
+            return r / (2.0 * (0.75 * self.swing_time_s + 0.5 * self.shift_time_s))
+        return 2.0 * r / self.swing_time_s
 
     def with_(self, **changes: Any) -> GaitPreset:
         """A copy with fields replaced."""
@@ -107,7 +128,7 @@ PRESETS: dict[str, GaitPreset] = {
                        static=False, accel_mps2=0.25),
     "crawl": GaitPreset("crawl", speed_mps=0.08, step_height_m=0.035, swing_time_s=0.25, reach_radius_m=0.06,
                         static=True, stability_margin_m=0.02, shift_time_s=0.25, accel_mps2=0.5),
-    "rough": GaitPreset("rough", speed_mps=0.05, step_height_m=0.06, swing_time_s=0.35, reach_radius_m=0.055,
+    "rough": GaitPreset("rough", speed_mps=0.05, step_height_m=0.05, swing_time_s=0.4, reach_radius_m=0.055,
                         static=True, stability_margin_m=0.025, shift_time_s=0.3, accel_mps2=0.3,
                         swing_lift_fraction=0.2),
 }
@@ -127,4 +148,4 @@ def describe_preset(gait: str, speed_mps: float | None = None) -> dict[str, Any]
     v = p.speed_mps if speed_mps is None else speed_mps
     stride = p.stride_m(v)
     return {**asdict(p), "speed_mps": v, "stride_m": stride, "cycle_s": stride / v,
-            "duty_factor": p.duty_factor(v), "steps_per_s_per_leg": v / stride}
+            "duty_factor": p.duty_factor(v), "steps_per_s_per_leg": v / stride, "max_speed_mps": p.max_speed_mps()}
