@@ -125,16 +125,23 @@ class PlanningConfig:
 
 @dataclass(frozen=True)
 class GaitConfig:
-    """Procedural gait (paper 4.6)."""
+    """Procedural gait (paper 4.6); arguments of :func:`quadnav.gait.plan_gait`.
+
+    The defaults are the crawl preset of :mod:`quadnav.gait.presets` (the default gait); each gait
+    has its own preset there, which ``plan_gait`` uses for an argument passed as ``None``.
+    """
 
     gait: Literal["trot", "crawl", "rough"] = "crawl"
-    speed_mps: float = 0.2
-    step_height_m: float = 0.04
+    speed_mps: float = 0.08
+    step_height_m: float = 0.035
     swing_time_s: float = 0.25
     control_hz: float = 50.0
     body_height_m: float = 0.17
     reach_radius_m: float = 0.06
     self_leveling: bool = True
+    stability_margin_m: float = 0.02
+    shift_time_s: float = 0.25
+    accel_mps2: float = 0.5
 
 
 @dataclass(frozen=True)

@@ -55,3 +55,13 @@ def test_presets_plan_within_servo_speed(gait):
     assert s["peak_joint_speed_rad_s"] <= PROFILE.servo.no_load_speed_rad_s * 1.02
     assert s["walking_speed_mps"] <= get_preset(gait).speed_mps + 1e-9
     assert s["walking_speed_mps"] >= 0.6 * get_preset(gait).speed_mps
+
+
+def test_gait_config_defaults_are_the_crawl_preset():
+    from quadnav.config import GaitConfig
+
+    cfg, p = GaitConfig(), get_preset(GaitConfig().gait)
+    for k in ("speed_mps", "step_height_m", "swing_time_s", "reach_radius_m", "stability_margin_m",
+              "shift_time_s", "accel_mps2"):
+        assert getattr(cfg, k) == getattr(p, k), k
+    assert cfg.body_height_m == PROFILE.body_height_m
