@@ -115,10 +115,7 @@ def test_check_detects_corner_cut_and_refinement_fixes_it():
     simplified, bz, fixed = refine_path(raw, cm, epsilon_m=0.3)
     assert fixed.ok and fixed.iterations >= 1 and fixed.refinements
     assert len(simplified) > len(simplify_path(raw, epsilon_m=0.3))
-    # independent dense re-check: every curve sample in a free cell
-    pts = bz.sample(200)
-    c = cm.xy_to_cell(pts)
-    assert not cm.inflated[c[:, 0], c[:, 1]].any()
+    _assert_curve_never_inside_inflated(bz, cm)  # independent dense re-check
 
 
 def test_rectangle_footprint_is_stricter_than_the_centre_line():
@@ -132,3 +129,56 @@ def test_rectangle_footprint_is_stricter_than_the_centre_line():
     assert not wide.ok
     with pytest.raises(InvalidInput):
         check_path(line, cm, footprint="hexagon")
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 100_000), eps=st.floats(0.02, 0.5))
+def test_refined_curve_of_a_planned_path_always_stays_in_free_cells(seed, eps):
+    from planning_refs import random_heightmap
+
+    from quadnav.planning import plan_path
+
+    rng = np.random.default_rng(seed)
+    hm = random_heightmap(rng, 40, 40, p_wall=0.01, res=0.05, rough=False, blobs=True)
+    cm = build_costmap(hm, robot_half_width_m=0.1, inflation_radius_m=0.3)
+    free = np.argwhere(~cm.inflated)
+    if len(free) < 2:
+        return
+    s, g = free[rng.choice(len(free), 2, replace=False)]
+    pp = plan_path(cm, cm.cell_to_xy(s), cm.cell_to_xy(g), rdp_epsilon_m=eps, goal_tolerance_m=0.0,
+                   start_policy="error")
+    if not pp.result.ok or pp.bezier is None:
+        return
+    assert pp.check.ok, pp.check.refinements
+    _assert_curve_never_inside_inflated(pp.bezier, cm)
+
+
+def _assert_curve_never_inside_inflated(bz, cm):
+    """Dense samples: none may lie strictly inside an inflated cell (touching its edge is allowed)."""
+    pts = bz.sample(200)
+    ok = np.zeros(len(pts), bool)
+    for dx in (-1e-9, 1e-9):
+        for dy in (-1e-9, 1e-9):
+            c = cm.xy_to_cell(pts + [dx, dy])
+            ok |= ~cm.inflated[c[:, 0], c[:, 1]]
+    assert ok.all(), pts[~ok][:5]
+
+
+def test_exact_curve_cells_contain_every_dense_sample_cell():
+    from quadnav.planning.footprint import curve_cells
+
+    rng = np.random.default_rng(5)
+    cm = _lshape_costmap()
+    for _ in range(30):
+        pts = rng.uniform(0.05, 1.95, size=(rng.integers(2, 8), 2))
+        bz = bezier_from_polyline(pts)
+        u, cells = curve_cells(bz, cm)
+        assert np.all(np.diff(u) > 0)  # in order along the curve
+        # reference: the cells of very dense samples (away from cell boundaries) are all found
+        dense = bz.sample(2000)
+        frac = (dense - np.asarray(cm.origin)) / cm.resolution
+        interior = np.all(np.abs(frac - np.round(frac)) > 1e-6, axis=1)
+        ref = {tuple(c) for c in cm.xy_to_cell(dense[interior]).tolist()}
+        assert ref <= {tuple(c) for c in cells.tolist()}
+        # and every reported piece really is in its cell: its middle point maps to it
+        np.testing.assert_array_equal(cm.xy_to_cell(bz.evaluate(u)), cells)

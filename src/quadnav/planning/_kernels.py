@@ -332,3 +332,78 @@ def rdp_mask(points, epsilon):
             stack[top, 1] = i1
             top += 1
     return keep
+
+
+@njit
+def _axis_roots(a, b, c0, lo, hi, res, origin, buf, m):
+    """Append to ``buf`` the t in (0, 1) where a*t^2 + b*t + c0 crosses a grid line origin + k*res.
+
+    The curve stays within [lo, hi] (the control points' range), so only those lines are tried.
+    """
+    k0 = int(np.floor((lo - origin) / res))
+    k1 = int(np.floor((hi - origin) / res)) + 1
+    for k in range(k0, k1 + 1):
+        g = origin + k * res
+        cc = c0 - g
+        if abs(a) < 1e-15:
+            if b != 0.0:
+                t = -cc / b
+                if 0.0 < t < 1.0:
+                    buf[m] = t
+                    m += 1
+            continue
+        disc = b * b - 4.0 * a * cc
+        if disc < 0.0:
+            continue
+        sq = np.sqrt(disc)
+        # numerically stable pair of roots
+        q = -0.5 * (b + sq) if b >= 0.0 else -0.5 * (b - sq)
+        r1 = q / a
+        r2 = cc / q if q != 0.0 else r1
+        if 0.0 < r1 < 1.0:
+            buf[m] = r1
+            m += 1
+        if r2 != r1 and 0.0 < r2 < 1.0:
+            buf[m] = r2
+            m += 1
+    return m
+
+
+@njit
+def bezier_cells(ctrl, ox, oy, res, buf, out_u, out_ij):
+    """Every grid cell a chain of quadratic Bezier segments passes through, in order.
+
+    For each segment the parameters where the curve crosses a grid line (x = ox + k*res or
+    y = oy + k*res) are found exactly (roots of quadratics); the cell of each piece between
+    consecutive crossings is the cell of the piece's middle point. Returns the number of pieces
+    written to ``out_u`` (global parameter of the piece middle) and ``out_ij`` (its cell).
+    """
+    n = 0
+    for s in range(ctrl.shape[0]):
+        m = 0
+        buf[m] = 0.0
+        m += 1
+        for ax in range(2):
+            p0 = ctrl[s, 0, ax]
+            p1 = ctrl[s, 1, ax]
+            p2 = ctrl[s, 2, ax]
+            a = p0 - 2.0 * p1 + p2
+            b = 2.0 * (p1 - p0)
+            lo = min(p0, min(p1, p2))
+            hi = max(p0, max(p1, p2))
+            origin = ox if ax == 0 else oy
+            m = _axis_roots(a, b, p0, lo, hi, res, origin, buf, m)
+        buf[m] = 1.0
+        m += 1
+        ts = np.sort(buf[:m])
+        for q in range(m - 1):
+            if ts[q + 1] - ts[q] <= 1e-12:
+                continue
+            t = 0.5 * (ts[q] + ts[q + 1])
+            x = (1 - t) ** 2 * ctrl[s, 0, 0] + 2 * (1 - t) * t * ctrl[s, 1, 0] + t * t * ctrl[s, 2, 0]
+            y = (1 - t) ** 2 * ctrl[s, 0, 1] + 2 * (1 - t) * t * ctrl[s, 1, 1] + t * t * ctrl[s, 2, 1]
+            out_u[n] = s + t
+            out_ij[n, 0] = int(np.floor((x - ox) / res))
+            out_ij[n, 1] = int(np.floor((y - oy) / res))
+            n += 1
+    return n

@@ -4,14 +4,16 @@ Bezier smoothing cuts corners (DESIGN.md §4), so the curve the robot will actua
 sampled densely and checked:
 
 ``circle`` footprint (default)
-    The body is a disc of radius ``half_width_m`` swept along the curve: a sample fails when the
-    clearance of its cell is ``<= half_width_m`` (with the cost map's own half width this is
-    exactly "the sample lies in an inflated cell", the planner's own rule).
+    The body is a disc of radius ``half_width_m`` swept along the curve: the check finds every
+    cell the curve passes through, exactly (:func:`curve_cells`), and fails where one has a
+    clearance ``<= half_width_m`` (with the cost map's own half width: where the curve enters an
+    inflated cell, the planner's own rule).
 ``rectangle`` footprint
     The body is a ``2*half_length_m x 2*half_width_m`` rectangle aligned with the curve's
-    tangent: a sample fails when any point of the rasterised rectangle (spacing ``res/2``) lies
-    in a *lethal* cell. Rectangle points outside the map are ignored (the body may overhang the
-    edge of the map at an exploration goal).
+    tangent, placed at samples every ``sample_step_m`` along the curve: a sample fails when any
+    point of the rasterised rectangle (spacing ``res/2``) lies in a *lethal* cell. Rectangle
+    points outside the map are ignored (the body may overhang the edge of the map at an
+    exploration goal).
 
 :func:`refine_path` repeats RDP + Bezier, re-inserting the raw path points RDP dropped around
 each failing segment (with a halved tolerance each round); where RDP has nothing left to add
@@ -27,12 +29,14 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from quadnav._jit import register_warmup
 from quadnav.errors import InvalidInput
+from quadnav.planning import _kernels as K
 from quadnav.planning.bezier import bezier_from_polyline
 from quadnav.planning.simplify import simplify_indices
 from quadnav.types import BezierPath, CostMap
 
-__all__ = ["PathCheck", "check_path", "refine_path", "sample_curve"]
+__all__ = ["PathCheck", "check_path", "curve_cells", "refine_path", "sample_curve"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,8 @@ class PathCheck:
     ok : bool
         No sample violates the footprint rule.
     n_samples, n_violations : int
+        Pieces checked (circle: curve pieces between grid-line crossings; rectangle: samples)
+        and how many of them fail.
     violating_segments : tuple of int
         Bezier segment indices with at least one violation.
     first_violation_xy : tuple of float or None
@@ -92,6 +98,34 @@ def sample_curve(bezier: BezierPath, step_m: float) -> tuple[np.ndarray, np.ndar
     return u, bezier.evaluate(u)
 
 
+def curve_cells(bezier: BezierPath, costmap: CostMap) -> tuple[np.ndarray, np.ndarray]:
+    """Every grid cell the curve passes through, exactly, in order along the curve.
+
+    The curve is cut where it crosses a grid line (roots of one quadratic per line and axis),
+    and each piece is assigned the cell of its middle point, so no cell the curve enters is
+    missed, however briefly (dense sampling can miss a corner clipped by a few millimetres).
+
+    Returns
+    -------
+    u : ndarray, shape (K,)
+        Global curve parameter of the middle of each piece.
+    cells : ndarray, shape (K, 2), int64
+        (row, col) of each piece; may lie outside the grid.
+    """
+    c = np.ascontiguousarray(bezier.control_points, dtype=np.float64)
+    res = float(costmap.resolution)
+    ox, oy = (float(v) for v in costmap.origin)
+    lo, hi = c.min(axis=1), c.max(axis=1)  # (S, 2)
+    org = np.array([ox, oy])
+    lines = (np.floor((hi - org) / res) - np.floor((lo - org) / res) + 2).sum(axis=1).astype(np.int64)
+    cap = 2 * lines + 2
+    buf = np.empty(int(cap.max()))
+    out_u = np.empty(int(cap.sum()))
+    out_ij = np.empty((int(cap.sum()), 2), np.int64)
+    n = K.bezier_cells(c, ox, oy, res, buf, out_u, out_ij)
+    return out_u[:n].copy(), out_ij[:n].copy()
+
+
 def check_path(bezier: BezierPath, costmap: CostMap, *, half_width_m: float | None = None,
                footprint: str = "circle", half_length_m: float = 0.2, sample_step_m: float | None = None,
                ignore_start_m: float = 0.0) -> PathCheck:
@@ -128,16 +162,22 @@ def check_path(bezier: BezierPath, costmap: CostMap, *, half_width_m: float | No
         raise InvalidInput(f"sample_step_m must be > 0, got {step}")
     u, pts = sample_curve(bezier, step)
     seglen = np.r_[0.0, np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]
-    check = seglen >= ignore_start_m
     nx, ny = costmap.shape
-    cells = costmap.xy_to_cell(pts)
-    inside = (cells[:, 0] >= 0) & (cells[:, 0] < nx) & (cells[:, 1] >= 0) & (cells[:, 1] < ny)
-    ci = np.clip(cells[:, 0], 0, nx - 1)
-    cj = np.clip(cells[:, 1], 0, ny - 1)
-    cl = np.where(inside, np.asarray(costmap.clearance, np.float64)[ci, cj], 0.0)
+    clear_layer = np.asarray(costmap.clearance, np.float64)
+
+    def lookup(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        inside = (cells[:, 0] >= 0) & (cells[:, 0] < nx) & (cells[:, 1] >= 0) & (cells[:, 1] < ny)
+        cl = np.where(inside, clear_layer[np.clip(cells[:, 0], 0, nx - 1), np.clip(cells[:, 1], 0, ny - 1)], 0.0)
+        return inside, cl
+
     if footprint == "circle":
+        # exact: every cell the curve enters (not just samples)
+        u_chk, cells = curve_cells(bezier, costmap)
+        inside, cl = lookup(cells)
         bad = (cl <= np.float32(hw)) | ~inside
     else:
+        u_chk = u
+        inside, cl = lookup(costmap.xy_to_cell(pts))
         d1 = bezier.derivative(u)
         heading = np.arctan2(d1[:, 1], d1[:, 0])
         gx = np.arange(-half_length_m, half_length_m + 1e-9, 0.5 * res)
@@ -150,15 +190,17 @@ def check_path(bezier: BezierPath, costmap: CostMap, *, half_width_m: float | No
         fin = (fc[..., 0] >= 0) & (fc[..., 0] < nx) & (fc[..., 1] >= 0) & (fc[..., 1] < ny)
         lethal = np.asarray(costmap.lethal)[np.clip(fc[..., 0], 0, nx - 1), np.clip(fc[..., 1], 0, ny - 1)]
         bad = np.any(lethal & fin, axis=1) | ~inside
+    check = np.interp(u_chk, u, seglen) >= ignore_start_m
     bad &= check
     curv = np.abs(bezier.curvature(u))
     kmax = float(curv.max()) if len(curv) else 0.0
-    seg = np.minimum(np.floor(u).astype(int), bezier.n_segments - 1)
+    seg = np.minimum(np.floor(u_chk).astype(int), bezier.n_segments - 1)
     first = int(np.argmax(bad)) if bad.any() else -1
+    first_xy = None if first < 0 else tuple(float(v) for v in bezier.evaluate(u_chk[first])[0])
     return PathCheck(
-        ok=not bool(bad.any()), n_samples=int(len(u)), n_violations=int(bad.sum()),
+        ok=not bool(bad.any()), n_samples=int(len(u_chk)), n_violations=int(bad.sum()),
         violating_segments=tuple(int(s) for s in np.unique(seg[bad])),
-        first_violation_xy=None if first < 0 else (float(pts[first, 0]), float(pts[first, 1])),
+        first_violation_xy=first_xy,
         min_clearance_m=float(cl[check].min()) if check.any() else float("nan"),
         max_curvature=kmax, min_turn_radius_m=float(1.0 / kmax) if kmax > 0 else float("inf"),
         length_m=float(seglen[-1]), footprint=footprint)
@@ -249,3 +291,13 @@ def refine_path(raw_points, costmap: CostMap, *, epsilon_m: float = 0.05, half_w
             break
         keep = np.array(sorted(new), dtype=np.int64)
     return simplified, bz, PathCheck(**{**chk.__dict__, "iterations": it, "refinements": tuple(log)})
+
+
+@register_warmup
+def _warmup() -> None:
+    from quadnav.planning.costmap import build_costmap
+    from quadnav.types import HeightMap
+
+    cm = build_costmap(HeightMap({"elevation": np.zeros((4, 4), np.float32)}, 0.1, (0.0, 0.0)),
+                       robot_half_width_m=0.0, inflation_radius_m=0.1)
+    curve_cells(bezier_from_polyline([[0.05, 0.05], [0.35, 0.05], [0.35, 0.35]]), cm)
