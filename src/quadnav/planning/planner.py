@@ -9,7 +9,8 @@ Start policy
     ``"error"``: a start cell that is inflated gives ``INVALID_START``. ``"escape"``: the
     search starts from the nearest free cell instead (:func:`~quadnav.planning.goals.escape_cell`)
     and the returned path is prefixed with the real start cell, so ``cells[0]`` is where the
-    robot is and every later cell is free; ``cost_terms["escape_m"]`` is the escape distance.
+    robot is and every later cell is free; ``cost_terms["escape_m"]`` is the escape distance
+    (included in ``length_m``; the paper's terms ``g``, ``f``, ``k`` cover the searched part).
     A start outside the map is always ``INVALID_START``.
 Goal policy (point goals)
     The goal set is every free cell within ``goal_tolerance_m`` of the goal. If it is empty
