@@ -131,7 +131,7 @@ def test_fused_depth_kernel_matches_the_stages():
 
 def test_voxel_grid_and_height_map_equal_the_pipeline():
     frames = robot_frames([(1.0, 1.3, -0.2, 0.2, FLOOR_Z, FLOOR_Z + 0.1)], noise=True)
-    res = perceive(frames, occlusion="none", superpixels="never")
+    res = perceive(frames, occlusion="none", superpixels="never", return_voxels=True)
     pts, flr = [], []
     for f, g in zip(frames, res.grounds):
         k = f.intrinsics
@@ -183,3 +183,41 @@ def test_bad_input():
         voxel_grid(np.zeros((5, 3), np.float32), sensor_xyz=(0.0, 1.0))
     with pytest.raises(InvalidInput, match="VoxelGrid"):
         height_map_from_voxels(np.zeros((2, 2, 2)))
+
+
+def test_occupancy_reset_clears_the_accumulators_and_gives_the_same_answer():
+    rng = np.random.default_rng(7)
+    spec = grid_spec(voxel_size_m=0.1, grid_size_m=2.0, height_range_m=(-0.5, 0.5))
+    pts = rng.normal(0, 0.6, (4000, 3)).astype(np.float32)
+    floor = (rng.random(4000) < 0.4).astype(np.uint8)
+    outs = []
+    for reset in (False, True):
+        D, G, Fc = spec.empty()
+        o = spec.origin
+        _kernels.accumulate_points_kernel(pts, floor, o[0], o[1], o[2], spec.voxel_size, D, G, Fc)
+        outs.append(occupancy(D, G, Fc, spec, sensor_xyz=(0, 0, 0), t_slope=2.0, t_min=1.0, t_max=5.0,
+                              threshold_mode="sensor_distance", reset=reset))
+        if reset:
+            assert not D.any() and not Fc.any() and np.all(G == -np.inf)
+    (O, top, dens, fs, fn), (O2, top2, dens2, fs2, fn2) = outs
+    assert O2 is None and O.any()
+    np.testing.assert_array_equal(top, top2)
+    np.testing.assert_array_equal(dens, dens2)
+    assert (fs, fn) == (fs2, fn2)
+
+
+def test_reused_scratch_buffers_stay_clean_across_calls_and_errors():
+    a = robot_frames([(1.0, 1.3, -0.2, 0.2, FLOOR_Z, FLOOR_Z + 0.1)], noise=True)
+    b = robot_frames([], noise=True, seed=5)
+    ref_a = perceive(a, return_voxels=True).heightmap["elevation"]
+    ref_b = perceive(b, return_voxels=True).heightmap["elevation"]
+    for _ in range(2):
+        np.testing.assert_array_equal(perceive(a).heightmap["elevation"], ref_a)
+        np.testing.assert_array_equal(perceive(b).heightmap["elevation"], ref_b)
+    bad = a[2].depth.copy()
+    bad[0, 0] = np.inf
+    from quadnav.types import DepthFrame
+
+    with pytest.raises(InvalidInput, match="infinite"):  # fails after view 0 and 1 were accumulated
+        perceive([a[0], a[1], DepthFrame(bad, a[2].intrinsics, a[2].T_body_camera, pan_rad=a[2].pan_rad)])
+    np.testing.assert_array_equal(perceive(b).heightmap["elevation"], ref_b)

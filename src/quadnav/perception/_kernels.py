@@ -163,7 +163,7 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
 
 @njit
 def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_min, t_max, paper_index,
-                               O, top, col_density):
+                               O, top, col_density, reset):
     """The paper's second and third loops, fused: occupancy by threshold, floor heights, column max.
 
     A voxel is occupied when ``D > min(T_max, T_slope / r + T_min)``; ``r`` is the distance [m]
@@ -172,11 +172,17 @@ def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_m
     ``G`` per column (NaN where none) and ``col_density`` the column's point count. Returns
     (sum of G over occupied floor voxels, number of them). A voxel is a floor voxel when most
     of its points are floor points.
+
+    ``O`` of shape (nx, ny, nz) is written, or skipped when it has size 0. Without ``reset``,
+    ``G`` of the empty voxels becomes NaN (its documented value); with ``reset`` the
+    accumulators are instead cleared for reuse (D = Fc = 0, G = -inf) as they are read.
     """
     nx, ny, nz = D.shape
+    write_o = O.size > 0
     f_sum = 0.0
     f_n = 0
     nan = np.float32(np.nan)
+    ninf = np.float32(-np.inf)
     for i in range(nx):
         xc = ox + (i + 0.5) * w - sx
         for j in range(ny):
@@ -186,7 +192,8 @@ def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_m
             for k in range(nz):
                 d = D[i, j, k]
                 if d == 0:
-                    G[i, j, k] = nan  # empty: -inf from the accumulation becomes NaN
+                    if not reset:
+                        G[i, j, k] = nan  # empty: -inf from the accumulation becomes NaN
                     continue
                 dens += d
                 if paper_index:
@@ -197,14 +204,19 @@ def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_m
                 thr = t_max
                 if r > 0.0:
                     thr = min(t_max, t_slope / r + t_min)
+                g = G[i, j, k]
                 if d > thr:
-                    O[i, j, k] = True
-                    g = G[i, j, k]
+                    if write_o:
+                        O[i, j, k] = True
                     if 2 * Fc[i, j, k] > d:
                         f_sum += g
                         f_n += 1
                     if not (g <= best):  # first occupied voxel (best NaN) or higher
                         best = g
+                if reset:
+                    D[i, j, k] = 0
+                    Fc[i, j, k] = 0
+                    G[i, j, k] = ninf
             top[i, j] = best
             col_density[i, j] = dens
     return f_sum, f_n
@@ -321,7 +333,7 @@ def _warmup() -> None:
                             1.0, 0.1, 0.01, 0.0, 0.0, 0.0, 1.0, D, G, Fc)
     occupancy_heightmap_kernel(D, G, Fc, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, False,
                                np.zeros((2, 2, 2), np.bool_), np.zeros((2, 2), np.float32),
-                               np.zeros((2, 2), np.int32))
+                               np.zeros((2, 2), np.int32), False)
     band_wls_kernel(h, 0.25, 0.1, 0.0, 0.5, 0)
     z = np.zeros(1, np.int64)
     shadow_sweep_kernel(z, np.zeros(1), z, np.zeros(1, np.bool_), z, z - 1, z, z - 1, np.zeros(1),

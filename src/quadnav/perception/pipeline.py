@@ -15,6 +15,7 @@ The fused kernels compute exactly what the public stage functions compute
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -88,8 +89,8 @@ class PerceptionResult:
         The ground fit of each view (``found=False`` where none).
     timings : dict of str to float
         Seconds spent per stage (summed over views) and ``total``.
-    voxels : VoxelGrid
-        The density / max-height / occupancy grids.
+    voxels : VoxelGrid or None
+        The density / max-height / occupancy grids (only with ``return_voxels=True``).
     used_superpixels : tuple of bool
         Whether each view's depth was augmented by superpixels.
     floorless : tuple of ndarray or None
@@ -99,7 +100,7 @@ class PerceptionResult:
     heightmap: HeightMap
     grounds: tuple[GroundPlane, ...]
     timings: dict[str, float]
-    voxels: VoxelGrid
+    voxels: VoxelGrid | None
     used_superpixels: tuple[bool, ...] = ()
     floorless: tuple[np.ndarray, ...] | None = None
     floor_z_m: float = float("nan")
@@ -119,6 +120,24 @@ def _tof_list(tof: Any) -> list[tuple[RangeReading, np.ndarray]]:
     return out
 
 
+# Per-thread scratch buffers, reused between calls: fresh multi-megabyte arrays cost as much in
+# page faults as the kernels that fill them. A buffer is taken out of the pool while in use and
+# only put back clean, so an exception or a re-entrant call never sees a dirty one.
+_SCRATCH = threading.local()
+
+
+def _take(key: tuple, make: Any) -> np.ndarray | tuple[np.ndarray, ...]:
+    pool = getattr(_SCRATCH, "pool", None)
+    if pool is None:
+        pool = _SCRATCH.pool = {}
+    buf = pool.pop(key, None)
+    return buf if buf is not None else make()
+
+
+def _give_back(key: tuple, buf: Any) -> None:
+    _SCRATCH.pool[key] = buf
+
+
 def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, max_depth_m: float, step: float,
                  method: str, gk: dict[str, Any], timings: dict[str, float]) -> GroundPlane:
     """Disparity + v-disparity (one numba pass; de-rolled when needed), then the ground fit."""
@@ -126,18 +145,22 @@ def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, m
     fb = k.fx * k.baseline_m
     max_disp = fb / min_depth_m
     n_bins = n_disparity_bins(max_disp, step)
-    disp = np.empty(depth.shape, np.float32)
-    hist = np.zeros((depth.shape[0], n_bins), np.int32)
+    dkey, hkey = ("disp", depth.shape), ("hist", depth.shape[0], n_bins)
+    disp = _take(dkey, lambda: np.empty(depth.shape, np.float32))
+    hist = _take(hkey, lambda: np.zeros((depth.shape[0], n_bins), np.int32))
     n_valid, n_inf = _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins, disp,
                                                            hist)
     if n_inf:
         raise InvalidInput(f"depth contains {n_inf} infinite value(s) (invalid pixels must be NaN)")
     timings["_valid"] = timings.get("_valid", 0) + n_valid
+    vd = hist
     if abs(roll_c) > 1e-9:
-        disp = derotate_disparity(disp, k, roll_c)
-        hist = v_disparity(disp, step_px=step, max_disparity_px=max_disp)
+        vd = v_disparity(derotate_disparity(disp, k, roll_c), step_px=step, max_disparity_px=max_disp)
     t1 = time.perf_counter()
-    g = ground_from_vdisparity(hist, k, step_px=step, method=method, **gk)
+    g = ground_from_vdisparity(vd, k, step_px=step, method=method, **gk)
+    hist.fill(0)
+    _give_back(dkey, disp)
+    _give_back(hkey, hist)
     timings["disparity"] += t1 - t0
     timings["ground"] += time.perf_counter() - t1
     return g
@@ -156,7 +179,8 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
              max_step_m: float = 0.06, tof_fov_deg: float = 25.0, stride: int = 1,
              tof: Any = None, roll_rad: float | None = None, pitch_rad: float | None = None,
              center_xy: tuple[float, float] = (0.0, 0.0), max_pan_rad: float = MAX_PAN_RAD,
-             return_floorless: bool = False, ground_kwargs: dict[str, Any] | None = None) -> PerceptionResult:
+             return_floorless: bool = False, return_voxels: bool = False,
+             ground_kwargs: dict[str, Any] | None = None) -> PerceptionResult:
     """Depth frames of any number of pan angles -> a 2.5D height map (paper 4.3-4.4).
 
     Parameters
@@ -198,6 +222,9 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         Body-frame centre of the map [m].
     return_floorless : bool
         Also return each view's floorless depth.
+    return_voxels : bool
+        Also return the voxel grids (``result.voxels``); without it they live in reused
+        scratch buffers and ``result.voxels`` is None.
     ground_kwargs : dict, optional
         Extra keyword arguments for :func:`~quadnav.perception.ground.ground_from_vdisparity`.
 
@@ -226,7 +253,8 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
     T_level_body = make_transform(rpy_to_matrix(r_att, p_att, 0.0)) if level else np.eye(4)
     spec = grid_spec(voxel_size_m=voxel_size_m, grid_size_m=grid_size_m, height_range_m=height_range_m,
                      center_xy=center_xy)
-    D, G, Fc = spec.empty()
+    vkey = ("voxels", spec.shape)
+    D, G, Fc = spec.empty() if return_voxels else _take(vkey, spec.empty)
     o = spec.origin
     gk = dict(ground_kwargs or {})
     grounds: list[GroundPlane] = []
@@ -277,7 +305,12 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
     sensor = np.mean(np.asarray(cam_xyz), axis=0)
     t0 = time.perf_counter()
     O, top, dens, f_sum, f_n = occupancy(D, G, Fc, spec, sensor_xyz=sensor, t_slope=t_slope, t_min=t_min,
-                                         t_max=t_max, threshold_mode=threshold_mode)
+                                         t_max=t_max, threshold_mode=threshold_mode, reset=not return_voxels)
+    if return_voxels:
+        vox = VoxelGrid(D, G, O, spec.voxel_size, spec.origin, floor_count=Fc)
+    else:
+        vox = None
+        _give_back(vkey, (D, G, Fc))  # cleared by the occupancy pass
     fz, src = floor_height(f_sum, f_n, top)
     meta = {"floor_z_m": fz, "floor_source": src, "floor_voxels": f_n, "views": len(frames),
             "pan_deg": [float(np.rad2deg(f.pan_rad)) for f in frames],
@@ -307,7 +340,6 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
     timings["tof"] += time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     hm_w.meta["timings_s"] = dict(timings)
-    vox = VoxelGrid(D, G, O, spec.voxel_size, spec.origin, floor_count=Fc)
     return PerceptionResult(hm_w, tuple(grounds), timings, vox, tuple(used_sp),
                             tuple(floorless) if return_floorless else None, fz)
 

@@ -75,10 +75,12 @@ def grid_spec(*, voxel_size_m: float = 0.05, grid_size_m: float = 6.0,
 
 
 def occupancy(D: np.ndarray, G: np.ndarray, Fc: np.ndarray, spec: GridSpec, *, sensor_xyz, t_slope: float,
-              t_min: float, t_max: float, threshold_mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+              t_min: float, t_max: float, threshold_mode: str,
+              reset: bool = False) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, float, int]:
     """Run the occupancy/height-map kernel: (O, column top z, column density, floor G sum, floor voxels).
 
-    Also sets ``G`` to NaN in the empty voxels (in place).
+    Also sets ``G`` to NaN in the empty voxels (in place). With ``reset`` the accumulators are
+    cleared for reuse instead (D = Fc = 0, G = -inf) and ``O`` is not built (None).
     """
     if threshold_mode not in ("sensor_distance", "paper_index"):
         raise InvalidInput(f"threshold_mode must be 'sensor_distance' or 'paper_index', got {threshold_mode!r}")
@@ -89,14 +91,14 @@ def occupancy(D: np.ndarray, G: np.ndarray, Fc: np.ndarray, spec: GridSpec, *, s
     if s.shape != (3,) or not np.all(np.isfinite(s)):
         raise InvalidInput(f"sensor_xyz must be 3 finite numbers, got {sensor_xyz!r}")
     nx, ny, _ = spec.shape
-    O = np.zeros(spec.shape, np.bool_)
+    O = np.zeros(spec.shape if not reset else (0, 0, 0), np.bool_)
     top = np.empty((nx, ny), np.float32)
     dens = np.empty((nx, ny), np.int32)
     o = spec.origin
     f_sum, f_n = _kernels.occupancy_heightmap_kernel(
         D, G, Fc, o[0], o[1], o[2], spec.voxel_size, s[0], s[1], s[2], float(t_slope), float(t_min),
-        float(t_max), threshold_mode == "paper_index", O, top, dens)
-    return O, top, dens, float(f_sum), int(f_n)
+        float(t_max), threshold_mode == "paper_index", O, top, dens, bool(reset))
+    return (None if reset else O), top, dens, float(f_sum), int(f_n)
 
 
 def voxel_grid(points: PointCloud | np.ndarray, *, voxel_size_m: float = 0.05, grid_size_m: float = 6.0,
