@@ -29,20 +29,19 @@ def random_heightmap(rng: np.random.Generator, nx: int, ny: int, *, p_wall: floa
 # --- A*: a line-by-line Python port of the kernel (same heap, same tie-breaking) -------------
 
 
-def _push(keys, nodes, key, node):
-    keys.append(key)
-    nodes.append(node)
-    i = len(keys) - 1
+def _up(keys, nodes, pos, i, key, node):
     while i > 0:
         parent = (i - 1) >> 1
         if keys[parent] <= key:
             break
         keys[i], nodes[i] = keys[parent], nodes[parent]
+        pos[nodes[i]] = i
         i = parent
     keys[i], nodes[i] = key, node
+    pos[node] = i
 
 
-def _pop(keys, nodes):
+def _pop(keys, nodes, pos):
     top = nodes[0]
     key, node = keys.pop(), nodes.pop()
     size = len(keys)
@@ -57,8 +56,10 @@ def _pop(keys, nodes):
             if keys[child] >= key:
                 break
             keys[i], nodes[i] = keys[child], nodes[child]
+            pos[nodes[i]] = i
             i = child
         keys[i], nodes[i] = key, node
+        pos[node] = i
     return top
 
 
@@ -90,16 +91,23 @@ class _HeapqQueue:
 
 
 class _PortQueue:
-    """A line-by-line port of the kernel's binary heap (identical tie-breaking)."""
+    """A line-by-line port of the kernel's indexed heap with decrease-key (identical tie-breaking)."""
 
     def __init__(self):
-        self.keys, self.nodes = [], []
+        self.keys, self.nodes, self.pos = [], [], {}
 
     def push(self, key, node):
-        _push(self.keys, self.nodes, key, node)
+        if node in self.pos:  # decrease-key in place
+            _up(self.keys, self.nodes, self.pos, self.pos[node], key, node)
+        else:
+            self.keys.append(key)
+            self.nodes.append(node)
+            _up(self.keys, self.nodes, self.pos, len(self.keys) - 1, key, node)
 
     def pop(self):
-        return _pop(self.keys, self.nodes)
+        node = _pop(self.keys, self.nodes, self.pos)
+        del self.pos[node]
+        return node
 
     def __bool__(self):
         return bool(self.keys)

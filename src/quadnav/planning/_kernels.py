@@ -39,23 +39,30 @@ _DI = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
 _DJ = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
 
 
+# An indexed binary min-heap: ``pos[v]`` is the slot of cell ``v`` while it is open, so an
+# improved label moves the cell up in place (decrease-key) instead of pushing a duplicate.
+# Compared with lazy deletion this halves the heap operations on an 8-connected grid and
+# keeps the heap at most one entry per cell.
+
+
 @njit(inline="always")
-def _heap_push(keys, nodes, size, key, node):
-    i = size
+def _heap_up(keys, nodes, pos, i, key, node):
+    """Place ``node`` with ``key`` at slot ``i`` or above (insert at ``i = size``, or decrease)."""
     while i > 0:
         parent = (i - 1) >> 1
         if keys[parent] <= key:
             break
         keys[i] = keys[parent]
         nodes[i] = nodes[parent]
+        pos[nodes[i]] = i
         i = parent
     keys[i] = key
     nodes[i] = node
-    return size + 1
+    pos[node] = i
 
 
 @njit(inline="always")
-def _heap_pop(keys, nodes, size):
+def _heap_pop(keys, nodes, pos, size):
     top_node = nodes[0]
     size -= 1
     if size > 0:
@@ -72,9 +79,11 @@ def _heap_pop(keys, nodes, size):
                 break
             keys[i] = keys[child]
             nodes[i] = nodes[child]
+            pos[nodes[i]] = i
             i = child
         keys[i] = key
         nodes[i] = node
+        pos[node] = i
     return top_node, size
 
 
@@ -110,7 +119,7 @@ CELL_COLS = 4
 
 
 @njit
-def astar_init(start, lab, parent, stamp, heap_keys, heap_nodes, state, cells, mode, c):
+def astar_init(start, lab, parent, stamp, heap_keys, heap_nodes, heap_pos, state, cells, mode, c):
     """Start a new search from ``start`` (flat index) in O(1).
 
     Labels are valid only where ``stamp[v] >= gen`` (``gen`` = ``state[S_GEN]``, bumped here):
@@ -126,14 +135,15 @@ def astar_init(start, lab, parent, stamp, heap_keys, heap_nodes, state, cells, m
     lab[start, L_PEN] = 0.0
     parent[start] = -1
     stamp[start] = gen
-    state[S_HEAP] = _heap_push(heap_keys, heap_nodes, 0, lab[start, L_COST], start)
+    _heap_up(heap_keys, heap_nodes, heap_pos, 0, lab[start, L_COST], start)
+    state[S_HEAP] = 1
     state[S_EXPANSIONS] = 0
     state[S_FOUND] = -1
     state[S_NEXP] = 0
 
 
 @njit
-def astar_init_multi(starts, lab, parent, stamp, heap_keys, heap_nodes, state, cells):
+def astar_init_multi(starts, lab, parent, stamp, heap_keys, heap_nodes, heap_pos, state, cells):
     """Start a Dijkstra-style search (additive labels, cost 0) from every cell in ``starts``."""
     gen = state[S_GEN] + 2
     state[S_GEN] = gen
@@ -148,7 +158,8 @@ def astar_init_multi(starts, lab, parent, stamp, heap_keys, heap_nodes, state, c
         lab[s, L_PEN] = 0.0
         parent[s] = -1
         stamp[s] = gen
-        size = _heap_push(heap_keys, heap_nodes, size, 0.0, s)
+        _heap_up(heap_keys, heap_nodes, heap_pos, size, 0.0, s)
+        size += 1
     state[S_HEAP] = size
     state[S_EXPANSIONS] = 0
     state[S_FOUND] = -1
@@ -165,7 +176,7 @@ def cost_table(lab, stamp, state, out):
 
 @njit
 def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, c, d, res, tol, min_clear, htab,
-                lab, parent, stamp, heap_keys, heap_nodes, state, record, expanded, max_steps):
+                lab, parent, stamp, heap_keys, heap_nodes, heap_pos, state, record, expanded, max_steps):
     """Run up to ``max_steps`` expansions of the A* core.
 
     Cells are flat indices ``i * ny + j``; ``cells[v]`` holds (clearance, elevation, penalty,
@@ -185,9 +196,7 @@ def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, 
             state[S_EXPANSIONS] += steps
             state[S_HEAP] = size
             return CONTINUE
-        u, size = _heap_pop(heap_keys, heap_nodes, size)
-        if stamp[u] > gen:
-            continue  # stale duplicate of a closed cell (lazy deletion)
+        u, size = _heap_pop(heap_keys, heap_nodes, heap_pos, size)
         stamp[u] = gen + 1
         steps += 1
         if record:
@@ -236,13 +245,6 @@ def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, 
             else:
                 ncost = a * ng - c * nf + d * nk
             if sv < gen or ncost < lab[v, L_COST]:
-                stamp[v] = gen
-                lab[v, L_COST] = ncost
-                lab[v, L_GLEN] = ng
-                lab[v, L_KSUM] = nk
-                lab[v, L_PEN] = pen_u + spen
-                lab[v, L_FMIN] = nf
-                parent[v] = u
                 h = _heuristic(v, vi, vj, gi, gj, heur, p, res, tol, explore, nx, ny, htab)
                 if mode == MODE_PLAIN:
                     key = ncost + h
@@ -250,7 +252,18 @@ def astar_chunk(nx, ny, cells, goal_mask, gi, gj, explore, mode, heur, p, a, b, 
                     key = ncost + b * h
                 if key == np.inf:
                     continue  # the goal is unreachable from v (table heuristic)
-                size = _heap_push(heap_keys, heap_nodes, size, key, v)
+                lab[v, L_COST] = ncost
+                lab[v, L_GLEN] = ng
+                lab[v, L_KSUM] = nk
+                lab[v, L_PEN] = pen_u + spen
+                lab[v, L_FMIN] = nf
+                parent[v] = u
+                if sv < gen:  # first visit in this search: insert
+                    stamp[v] = gen
+                    _heap_up(heap_keys, heap_nodes, heap_pos, size, key, v)
+                    size += 1
+                else:  # open with a worse label: decrease its key in place
+                    _heap_up(heap_keys, heap_nodes, heap_pos, heap_pos[v], key, v)
     state[S_EXPANSIONS] += steps
     state[S_HEAP] = size
     return EXHAUSTED

@@ -77,8 +77,9 @@ class _Workspace:
         self.lab = np.empty((n, K.LABEL_COLS))
         self.parent = np.empty(n, np.int64)
         self.stamp = np.zeros(n, np.int64)  # generation stamps (see _kernels.astar_init)
-        self.heap_keys = np.empty(8 * n + 8)
-        self.heap_nodes = np.empty(8 * n + 8, np.int64)
+        self.heap_keys = np.empty(n)
+        self.heap_nodes = np.empty(n, np.int64)
+        self.heap_pos = np.empty(n, np.int64)
         self.state = np.zeros(5, np.int64)
         self.expanded = np.empty(n if record else 1, np.int64)
 
@@ -148,9 +149,11 @@ def _run(grid: _Grid, ws: _Workspace, start: int, goal_mask: np.ndarray, goal_ce
          htab: np.ndarray | None = None, starts: np.ndarray | None = None) -> SearchOutcome:
     code = _MODE_CODE[mode]
     if starts is not None:
-        K.astar_init_multi(starts, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.state, grid.cells)
+        K.astar_init_multi(starts, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.heap_pos, ws.state,
+                           grid.cells)
     else:
-        K.astar_init(start, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.state, grid.cells, code, c)
+        K.astar_init(start, ws.lab, ws.parent, ws.stamp, ws.heap_keys, ws.heap_nodes, ws.heap_pos, ws.state,
+                     grid.cells, code, c)
     heur = K.HEUR_TABLE if htab is not None else HEURISTICS[heuristic]
     htab = _NO_TABLE if htab is None else htab
     budget_left = max_expansions
@@ -160,7 +163,7 @@ def _run(grid: _Grid, ws: _Workspace, start: int, goal_mask: np.ndarray, goal_ce
         before = int(ws.state[K.S_EXPANSIONS])
         rc = K.astar_chunk(grid.nx, grid.ny, grid.cells, goal_mask, goal_cell[0], goal_cell[1], explore, code, heur,
                            float(minkowski_p), a, b, c, d, grid.res, tol, min_clear, htab, ws.lab, ws.parent, ws.stamp,
-                           ws.heap_keys, ws.heap_nodes, ws.state, record, ws.expanded, steps)
+                           ws.heap_keys, ws.heap_nodes, ws.heap_pos, ws.state, record, ws.expanded, steps)
         budget_left -= int(ws.state[K.S_EXPANSIONS]) - before
         expanded = ws.expanded[: ws.state[K.S_NEXP]].copy() if record else None
         n_exp = int(ws.state[K.S_EXPANSIONS])
