@@ -154,6 +154,10 @@ def test_superpixel_policy():
     always = perceive([frame], superpixels="always")
     assert always.used_superpixels == (True,)
     assert always.timings["superpixels"] > 0
+    auto = perceive([frame], superpixels="auto")  # no floor found: SLIC fills the holes, and then it is
+    g = auto.grounds[0]
+    assert auto.used_superpixels == (True,) and g.found and g.method == "hough+slic"
+    assert abs(g.camera_height_m - 0.25) < 0.02
     good = perceive(frames, superpixels="auto")  # a good fit: SLIC is not run
     assert good.used_superpixels == (False,) and good.timings["superpixels"] == 0.0
     nocolor = perceive(robot_frames([], pans_deg=(0.0,)), superpixels="always")
