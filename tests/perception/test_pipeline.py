@@ -1,4 +1,5 @@
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -169,6 +170,7 @@ def test_no_floor_anywhere_is_a_result():
     res = perceive(frames)
     assert not res.grounds[0].found
     assert res.heightmap.meta["floor_source"] == "lowest"
+    json.dumps(res.heightmap.header(), allow_nan=False)  # strict JSON: no NaN in the header
 
 
 def test_bad_input():

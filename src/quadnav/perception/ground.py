@@ -173,7 +173,8 @@ def detect_ground(disparity: np.ndarray, intrinsics: CameraIntrinsics, *, roll_r
     roll_rad : float, optional
         Camera roll about its optical axis [rad] (see :func:`camera_roll_from_attitude`).
     step_px, max_disparity_px : float
-        V-disparity quantisation (see :func:`v_disparity`).
+        V-disparity quantisation (see :func:`~quadnav.perception.disparity.v_disparity`; by
+        default up to the image's largest disparity).
     hough_min_count : int, optional
         Histogram cells with at least this many pixels vote in the Hough transform
         (default 2 % of the image width).
@@ -209,8 +210,6 @@ def detect_ground(disparity: np.ndarray, intrinsics: CameraIntrinsics, *, roll_r
             raise InvalidInput(f"roll_rad must be finite, got {roll_rad}")
         if abs(roll_rad) > 1e-9:
             d = derotate_disparity(d, intrinsics, roll_rad)
-    if max_disparity_px is None:
-        max_disparity_px = 128.0
     hist = v_disparity(d, step_px=step_px, max_disparity_px=max_disparity_px)
     return ground_from_vdisparity(hist, intrinsics, step_px=step_px, hough_min_count=hough_min_count,
                                   hough_row_fraction=hough_row_fraction,

@@ -88,4 +88,5 @@ def height_map_from_voxels(grid: VoxelGrid, *, floor_z_m: float | None = None,
     fz, src = floor_height(f_sum, f_n, top, floor_z_m=floor_z_m)
     return height_map_from_columns(top, dens, fz, resolution=grid.voxel_size, origin_xy=tuple(grid.origin[:2]),
                                    sensor_xy=sensor_xy, frame=frame,
-                                   meta={"floor_z_m": fz, "floor_source": src, "floor_voxels": f_n})
+                                   meta={"floor_z_m": fz if math.isfinite(fz) else None, "floor_source": src,
+                                         "floor_voxels": f_n})

@@ -107,6 +107,12 @@ class PerceptionResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def _finite_or_none(v: float) -> float | None:
+    """A float for JSON headers: NaN / inf become None (strict JSON has no NaN)."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
 def _tof_list(tof: Any) -> list[tuple[RangeReading, np.ndarray]]:
     if tof is None:
         return []
@@ -312,11 +318,11 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         vox = None
         _give_back(vkey, (D, G, Fc))  # cleared by the occupancy pass
     fz, src = floor_height(f_sum, f_n, top)
-    meta = {"floor_z_m": fz, "floor_source": src, "floor_voxels": f_n, "views": len(frames),
+    meta = {"floor_z_m": _finite_or_none(fz), "floor_source": src, "floor_voxels": f_n, "views": len(frames),
             "pan_deg": [float(np.rad2deg(f.pan_rad)) for f in frames],
-            "grounds": [{"found": g.found, "camera_height_m": g.camera_height_m,
-                         "pitch_deg": float(np.rad2deg(g.pitch_rad)), "quality": g.quality, "method": g.method}
-                        for g in grounds],
+            "grounds": [{"found": g.found, "camera_height_m": _finite_or_none(g.camera_height_m),
+                         "pitch_deg": _finite_or_none(np.rad2deg(g.pitch_rad)), "quality": float(g.quality),
+                         "method": g.method} for g in grounds],
             "levelled": level, "occlusion": occlusion, "threshold_mode": threshold_mode}
     hm = height_map_from_columns(top, dens, fz, resolution=spec.voxel_size, origin_xy=(o[0], o[1]),
                                  sensor_xy=(float(sensor[0]), float(sensor[1])), meta=meta)
