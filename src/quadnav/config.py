@@ -153,6 +153,7 @@ class NavigatorConfig:
     min_walk_m: float = 0.3
     max_walk_m: float = 0.8
     explore_distance_m: float = 3.0
+    face_goal_deg: float = 60.0
     tof_stop_m: float = 0.25
     max_no_path_tries: int = 4
     sensor_timeout_s: float = 2.0

@@ -29,9 +29,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
+import quadnav.gait  # noqa: F401 - registers its kernels' warm-ups
+import quadnav.perception  # noqa: F401
+import quadnav.planning  # noqa: F401
+from quadnav._jit import warmup
 from quadnav.config import Config
 from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading, RangeSensor
 from quadnav.errors import DeviceError, InvalidInput, QuadnavError
+from quadnav.geometry import make_transform, rot_y
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
 __all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator"]
@@ -192,6 +197,7 @@ class Navigator:
         self.start_pose = self.pose.copy()
         self.telemetry = telemetry
         self._perception = Perception.from_config(self.config.perception)
+        warmup()  # compile (or load cached) kernels now, not in the first cycle
         self.state = NavState.SCAN
         self.status = NavStatus.RUNNING
         self.events: list[dict[str, Any]] = []
@@ -241,6 +247,9 @@ class Navigator:
             return "tilt"
         return ""
 
+    def _tilt_stop_check(self) -> str:
+        return "tilt" if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg) else ""
+
     def goal_distance_m(self) -> float:
         """Distance from the pose estimate to the goal [m] (NaN when exploring)."""
         if self.goal is None:
@@ -282,7 +291,10 @@ class Navigator:
         return frames
 
     def _perceive(self, frames: list[DepthFrame], rec: CycleRecord) -> HeightMap:
-        tof = [(r, self.robot.tof.T_body_tof(a)) for r, a in getattr(self, "_tof_views", []) if r.status == "ok"]
+        # The profile's ToF frame is optical-like (beam along +z); fuse_tof wants the beam on +x.
+        beam_x = make_transform(rot_y(-math.pi / 2))
+        tof = [(r, self.robot.tof.T_body_tof(a) @ beam_x) for r, a in getattr(self, "_tof_views", [])
+               if r.status == "ok"]
         t0 = time.perf_counter()
         res = self._perception(frames, tof=tof or None)
         rec.vision_ms = (time.perf_counter() - t0) * 1e3
@@ -323,6 +335,21 @@ class Navigator:
         self.cycles.append(rec)
         if not self._tilt_ok():
             return rec
+
+        if self.goal is not None and self.goal_distance_m() > self.goal_tolerance_m:
+            # The scan covers about +-80 deg; a goal outside it would pull the plan to the wrong
+            # border, so face it first.
+            g = _to_body(self.pose, self.goal)
+            bearing = math.atan2(g[1], g[0])
+            if abs(bearing) > math.radians(nav.face_goal_deg):
+                self._log("turn", f"turning {math.degrees(bearing):+.0f} deg to face the goal")
+                wr = self.io.walker.turn(float(np.clip(bearing, -math.pi / 2, math.pi / 2)),
+                                         stop_check=self._tilt_stop_check)
+                self.pose = _pose_compose(self.pose, wr.delta_pose)
+                if wr.stopped == "tilt" or not self._tilt_ok():
+                    if self.state is not NavState.STOPPED:
+                        self._stop(NavStatus.FELL, "tilt while turning")
+                    return rec
 
         self._goto(NavState.SCAN, f"cycle {rec.index}")
         frames = self._scan(rec)
@@ -400,7 +427,7 @@ class Navigator:
             return
         angle = self._unexplored_bearing(rec.heightmap)
         self._log("recover", f"turning {math.degrees(angle):+.0f} deg toward unexplored space")
-        wr = self.io.walker.turn(angle, stop_check=self._tof_stop_check)
+        wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)
         self.pose = _pose_compose(self.pose, wr.delta_pose)
         if wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
             self._stop(NavStatus.FELL, "tilt while turning")

@@ -109,12 +109,11 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
         ``{"tof_obstacle_after_s": t, "tof_range_m": r}`` (a phantom ToF obstacle).
     """
     from quadnav.robots import load_robot
+    from quadnav.runtime.walker import GaitWalker
     from quadnav.sim.metrics import WalkRecorder
     from quadnav.sim.robot import SimRobot
     from quadnav.sim.sensors import SimDepthCamera, SimPanServo, SimTof, StereoDepthModel
     from quadnav.sim.worlds import World, load_world
-
-    from quadnav.runtime.walker import GaitWalker
 
     wall0 = time.perf_counter()
     if not isinstance(world, World):

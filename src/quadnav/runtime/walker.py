@@ -17,7 +17,6 @@ import numpy as np
 from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan
 from quadnav.gait.gait import plan_gait, plan_spot_turn
-from quadnav.planning import bezier_from_polyline
 from quadnav.runtime.navigator import WalkResult, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -47,10 +46,19 @@ class GaitWalker:
     turn_in_place_deg : float
         A path whose first heading differs from the body's by more than this starts with a
         spot turn.
+    max_heading_change_deg, min_turn_radius_m : float
+        One walk stops where the curve has turned by more than ``max_heading_change_deg`` from
+        its initial heading or bends tighter than ``min_turn_radius_m`` (the next cycle re-plans
+        and turns on the spot there): the procedural gait tips the robot on sharp bends.
     tick_hook : callable, optional
         ``hook(robot)`` after every control tick (evaluators record ground truth here).
     check_every : int
         Ticks between two ``stop_check`` polls.
+    turn_gait : {"trot", "crawl", "rough"}
+        Gait of spot turns. In MuJoCo with the default profile the trot turned 16 of 16 random
+        turns up to 75 deg without a fall, the crawl and rough turns fell in 3 and 2 of them.
+    min_turn_deg : float
+        Smaller spot turns are skipped (the steering feedback takes up the heading error).
     leveling : {"always", "rough", "never"}
         When to run the IMU self-levelling loop: ``rough`` only with the rough-terrain gait
         (slopes, stairs). On flat ground its integrator fought the steering feedback across
@@ -58,9 +66,10 @@ class GaitWalker:
     """
 
     def __init__(self, robot: Any, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
-                 turn_in_place_deg: float = 25.0, rough_threshold_m: float = 0.03,
+                 turn_in_place_deg: float = 15.0, max_heading_change_deg: float = 50.0,
+                 min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03,
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
-                 leveling: str = "rough") -> None:
+                 leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
             raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
         self.robot = robot
@@ -68,12 +77,16 @@ class GaitWalker:
         self.gait = gait
         self.speed_mps = speed_mps
         self.turn_in_place_rad = math.radians(turn_in_place_deg)
+        self.max_heading_change_rad = math.radians(max_heading_change_deg)
+        self.min_turn_radius_m = float(min_turn_radius_m)
         self.rough_threshold_m = rough_threshold_m
         self.tick_hook = tick_hook
         self.check_every = max(1, int(check_every))
         if leveling not in ("always", "rough", "never"):
             raise InvalidInput(f"leveling must be 'always', 'rough' or 'never', got {leveling!r}")
         self.leveling = leveling
+        self.turn_gait = turn_gait
+        self.min_turn_rad = math.radians(min_turn_deg)
         #: (t, contacts (4,)) samples of every executed plan, for the gait timeline
         self.timeline_t: list[np.ndarray] = []
         self.timeline_contacts: list[np.ndarray] = []
@@ -114,6 +127,22 @@ class GaitWalker:
         why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
         return res, why
 
+    def _smooth_length(self, path: BezierPath) -> float:
+        """Arc length [m] from the start to the first sharp bend (or the whole curve)."""
+        n = 32
+        u = np.linspace(0.0, path.n_segments, path.n_segments * n + 1)
+        pts = path.evaluate(u)
+        ds = np.hypot(*np.diff(pts, axis=0).T)
+        s = np.concatenate([[0.0], np.cumsum(ds)])
+        d = path.derivative(u)
+        heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+        kappa = np.abs(path.curvature(u))
+        bad = (np.abs(heading - heading[0]) > self.max_heading_change_rad) | (kappa > 1.0 / self.min_turn_radius_m)
+        bad[0] = False
+        if not bad.any():
+            return float(s[-1])
+        return float(s[np.argmax(bad)])
+
     @staticmethod
     def _delta(res: Any) -> tuple[np.ndarray, float, float]:
         od = np.asarray(res.odometry_pose)
@@ -131,10 +160,10 @@ class GaitWalker:
     # -------------------------------------------------------------------------------------------
     def turn(self, angle_rad: float, *, stop_check: Callable[[], str]) -> WalkResult:
         """Spot turn by ``angle_rad`` (positive = left)."""
-        if abs(angle_rad) < 1e-3:
+        if abs(angle_rad) < self.min_turn_rad:
             return WalkResult(np.zeros(3), 0.0)
-        plan = plan_spot_turn(float(angle_rad), self.profile, gait="crawl")
-        res, why = self._run(plan, stop_check, "crawl")
+        plan = plan_spot_turn(float(angle_rad), self.profile, gait=self.turn_gait)
+        res, why = self._run(plan, stop_check, self.turn_gait)
         delta, dist, tilt = self._delta(res)
         return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
 
@@ -158,6 +187,9 @@ class GaitWalker:
             if tr.stopped:
                 return WalkResult(total, tr.distance_m, tr.stopped, tilt_max, {"gait": "turn"})
             path = _rotate_path(path, total[2])
+        distance_m = min(distance_m, self._smooth_length(path))
+        if distance_m < 0.05:
+            return WalkResult(total, dist_total, "", tilt_max, {"gait": "turn"})
         gait = self._choose_gait(path, heightmap, distance_m)
         self.gaits_used.append(gait)
         try:
