@@ -102,3 +102,17 @@ def test_bad_parameters():
         depth_to_disparity(z, fx=1, baseline_m=1, min_depth_m=2, max_depth_m=1)
     with pytest.raises(InvalidInput, match="step_px"):
         v_disparity(z, step_px=0)
+
+
+def test_fused_kernel_can_skip_the_disparity_image():
+    rng = np.random.default_rng(2)
+    z = (rng.random((30, 50)) * 12).astype(np.float32)
+    z[0, 0] = np.inf
+    nb = n_disparity_bins(95.0, 0.25)
+    h1 = np.zeros((30, nb), np.int32)
+    h2 = np.zeros((30, nb), np.int32)
+    r1 = _kernels.depth_disparity_vdisp_kernel(z, 33.0, 0.35, 10.0, 0.25, nb, np.empty_like(z), h1)
+    r2 = _kernels.depth_disparity_vdisp_kernel(z, 33.0, 0.35, 10.0, 0.25, nb, np.empty((0, 0), np.float32), h2)
+    np.testing.assert_array_equal(h1, h2)
+    valid = (z >= 0.35) & (z <= 10.0)
+    assert r1 == r2 == (int(valid.sum()), 1)

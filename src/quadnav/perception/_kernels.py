@@ -37,9 +37,12 @@ def vdisparity_kernel(disp, step, n_bins, out):
 def depth_disparity_vdisp_kernel(depth, fb, min_z, max_z, step, n_bins, disp_out, hist_out):
     """Fused depth -> disparity (NaN invalid) and v-disparity histogram, one pass.
 
-    Returns (number of depths within [min_z, max_z], number of infinite depths).
+    ``disp_out`` of size 0 skips writing the disparity image (only the histogram is needed
+    when there is no roll to remove). Returns (number of depths within [min_z, max_z], number
+    of infinite depths).
     """
     H, W = depth.shape
+    write = disp_out.size > 0
     inv = 1.0 / step
     nan = np.float32(np.nan)
     n_valid = 0
@@ -48,13 +51,15 @@ def depth_disparity_vdisp_kernel(depth, fb, min_z, max_z, step, n_bins, disp_out
         for u in range(W):
             z = depth[v, u]
             if not (z >= min_z and z <= max_z):  # rejects NaN
-                disp_out[v, u] = nan
+                if write:
+                    disp_out[v, u] = nan
                 if z == np.inf or z == -np.inf:
                     n_inf += 1
                 continue
             n_valid += 1
             d = fb / z
-            disp_out[v, u] = d
+            if write:
+                disp_out[v, u] = d
             k = int(math.floor(d * inv + 0.5))
             if k < n_bins:
                 hist_out[v, k] += 1
@@ -324,6 +329,7 @@ def _warmup() -> None:
     h = np.zeros((4, 8), np.int32)
     vdisparity_kernel(d, 0.25, 8, h)
     depth_disparity_vdisp_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.empty_like(d), h)
+    depth_disparity_vdisp_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.empty((0, 0), np.float32), h)
     D = np.zeros((2, 2, 2), np.int32)
     G = np.zeros((2, 2, 2), np.float32)
     Fc = np.zeros((2, 2, 2), np.int32)

@@ -151,8 +151,9 @@ def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, m
     fb = k.fx * k.baseline_m
     max_disp = fb / min_depth_m
     n_bins = n_disparity_bins(max_disp, step)
-    dkey, hkey = ("disp", depth.shape), ("hist", depth.shape[0], n_bins)
-    disp = _take(dkey, lambda: np.empty(depth.shape, np.float32))
+    derotate = abs(roll_c) > 1e-9
+    dkey, hkey = ("disp", depth.shape if derotate else (0, 0)), ("hist", depth.shape[0], n_bins)
+    disp = _take(dkey, lambda: np.empty(dkey[1], np.float32))  # only written when it must be de-rolled
     hist = _take(hkey, lambda: np.zeros((depth.shape[0], n_bins), np.int32))
     n_valid, n_inf = _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins, disp,
                                                            hist)
@@ -160,7 +161,7 @@ def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, m
         raise InvalidInput(f"depth contains {n_inf} infinite value(s) (invalid pixels must be NaN)")
     timings["_valid"] = timings.get("_valid", 0) + n_valid
     vd = hist
-    if abs(roll_c) > 1e-9:
+    if derotate:
         vd = v_disparity(derotate_disparity(disp, k, roll_c), step_px=step, max_disparity_px=max_disp)
     t1 = time.perf_counter()
     g = ground_from_vdisparity(vd, k, step_px=step, method=method, **gk)
