@@ -348,7 +348,7 @@ def sim_frames_of(obstacles, *, seed=0, pans=PANS, noise_kwargs=None):
 
 def _accuracy(quick: bool, source: str) -> dict:
     cv2.setNumThreads(1)
-    n_scenes = 2 if quick else 8
+    n_scenes = 1 if quick else 8
     rng = np.random.default_rng(123)
     pitch_err, height_err, rmse, det, n_obs, false_walls = [], [], [], 0, 0, []
     mount = CameraMount()
