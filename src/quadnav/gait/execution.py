@@ -129,10 +129,11 @@ class PlanCorrection:
     body moves relative to them by the change of the correction since then.
     """
 
-    def __init__(self, *, k_lateral: float = 1.5, k_yaw: float = 2.0, max_rate_mps: float = 0.05,
-                 max_rate_radps: float = 0.4):
+    def __init__(self, *, k_lateral: float = 1.0, k_yaw: float = 1.0, max_rate_mps: float = 0.03,
+                 max_rate_radps: float = 0.15, max_twist_rad: float = 0.12, max_shift_m: float = 0.025):
         self.k_lateral, self.k_yaw = k_lateral, k_yaw
         self.max_rate_mps, self.max_rate_radps = max_rate_mps, max_rate_radps
+        self.max_twist_rad, self.max_shift_m = max_twist_rad, max_shift_m
         self.c = np.zeros(3)  # applied as p' = R(c[2]) p + c[:2]
         self.lateral_error_m = 0.0
         self.yaw_error_rad = 0.0
@@ -155,8 +156,15 @@ class PlanCorrection:
         out[5] = wrap_angle(out[5] + self.c[2])
         return out
 
-    def update(self, planned_now: np.ndarray, est: np.ndarray, dt: float) -> None:
-        """Move the correction against the error of ``est`` w.r.t. the plan's pose now."""
+    def update(self, planned_now: np.ndarray, est: np.ndarray, dt: float,
+               stance_c: np.ndarray | None = None) -> None:
+        """Move the correction against the error of ``est`` w.r.t. the plan's pose now.
+
+        ``stance_c`` (K, 3) are the corrections the feet now in stance landed with: the change
+        since then is a twist/shift of the body against those feet, kept within
+        ``max_twist_rad`` / ``max_shift_m`` (anti-windup: a correction the legs cannot make,
+        e.g. because the feet slip, does not grow further).
+        """
         yaw = float(planned_now[5])
         t = np.array([math.cos(yaw), math.sin(yaw)])
         n = np.array([-t[1], t[0]])
@@ -165,12 +173,21 @@ class PlanCorrection:
         self.lateral_error_m, self.yaw_error_rad = e_lat, e_yaw
         v = float(np.clip(-self.k_lateral * e_lat, -self.max_rate_mps, self.max_rate_mps))
         w = float(np.clip(-self.k_yaw * e_yaw, -self.max_rate_radps, self.max_rate_radps))
+        if stance_c is not None and len(stance_c):
+            tw = wrap_angle(self.c[2] - stance_c[:, 2])
+            if (w > 0 and np.max(tw) >= self.max_twist_rad) or (w < 0 and np.min(tw) <= -self.max_twist_rad):
+                w = 0.0
+            sh = (self.c[:2] - stance_c[:, :2]) @ n
+            if (v > 0 and np.max(sh) >= self.max_shift_m) or (v < 0 and np.min(sh) <= -self.max_shift_m):
+                v = 0.0
         self.c[:2] += v * dt * n
-        # turn the corrected plan about the robot's position
+        # turn the corrected plan about the commanded body position, so that the body turns on
+        # the spot relative to its stance feet
+        centre = self.pose(planned_now)[:2]
         d = w * dt
         co, si = math.cos(d), math.sin(d)
         R = np.array([[co, -si], [si, co]])
-        self.c[:2] = R @ (self.c[:2] - est[:2]) + est[:2]
+        self.c[:2] = R @ (self.c[:2] - centre) + centre
         self.c[2] = wrap_angle(self.c[2] + d)
 
 
@@ -320,10 +337,11 @@ def stand_still_plan(profile, duration_s: float, *, control_hz: float = 50.0,
 
 
 def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedback: bool = True,
-                 k_lateral: float = 1.5, k_yaw: float = 2.0, max_correction_rate_mps: float = 0.05,
-                 max_correction_rate_radps: float = 0.4, leveler: Leveler | None = None,
+                 k_lateral: float = 1.0, k_yaw: float = 1.0, max_correction_rate_mps: float = 0.03,
+                 max_correction_rate_radps: float = 0.15, leveler: Leveler | None = None,
                  contact_threshold_n: float = 1.0, abort_tilt_rad: float = math.radians(60.0),
                  ramp_in_s: float = 0.3, lookahead_s: float | None = None, servo_lag_s: float = 0.02,
+
                  on_tick: Any = None) -> ExecutionResult:
     """Run a gait plan at its control rate with onboard feedback.
 
@@ -412,7 +430,7 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
         j = min(i + look, T - 1)
         stance_cmd = contacts_plan[j]
         if feedback:
-            corr.update(plan.body_pose[i], est, dt)
+            corr.update(plan.body_pose[i], est, dt, stance_c=c_feet[contacts_plan[i]])
             # feet that touch down now keep the correction they land with
             landing = stance_cmd & ~prev_stance_cmd
             c_feet[landing] = corr.c
@@ -433,7 +451,8 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
         cmd_pose = P.copy()
         if leveling:
             cmd_pose[3:5] += lev.update(np.array([imu.roll, imu.pitch]), plan.body_pose[i, 3:5], dt)
-        chk = workspace_check(profile, _to_body(target, cmd_pose))
+        fb = _to_body(target, cmd_pose)
+        chk = workspace_check(profile, fb)
         if not chk.ok.all():
             clipped += 1
         q_cmd = chk.q
