@@ -253,6 +253,10 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         raise InvalidInput(f"stride must be a positive integer, got {stride}")
     if not (disparity_step_px > 0):
         raise InvalidInput(f"disparity_step_px must be positive, got {disparity_step_px}")
+    if occlusion not in ("polar", "ray", "none"):
+        raise InvalidInput(f"occlusion must be 'polar', 'ray' or 'none', got {occlusion!r}")
+    if threshold_mode not in ("sensor_distance", "paper_index"):
+        raise InvalidInput(f"threshold_mode must be 'sensor_distance' or 'paper_index', got {threshold_mode!r}")
     level = roll_rad is not None or pitch_rad is not None
     r_att, p_att = float(roll_rad or 0.0), float(pitch_rad or 0.0)
     if not (math.isfinite(r_att) and math.isfinite(p_att)):
