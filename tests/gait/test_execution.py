@@ -86,10 +86,16 @@ def test_plan_correction_steers_back():
     assert c.c[2] < 0  # the rest of the plan is turned right
     p = c.pose(plan)
     assert p[5] < 0
-    # the correction rotates about the robot: the robot's own position is kept
+    # the correction turns the body on the spot: the commanded body position is kept
     c2 = PlanCorrection(k_lateral=0.0, k_yaw=2.0, max_rate_radps=10.0)
     c2.update(plan, est, 0.1)
-    np.testing.assert_allclose(PlanCorrection.apply(c2.c, est[None, :2])[0], est[:2], atol=1e-12)
+    assert c2.c[2] < 0
+    np.testing.assert_allclose(c2.pose(plan)[:2], plan[:2], atol=1e-12)
+    # anti-windup: no further turn once the stance feet are twisted by max_twist_rad
+    c4 = PlanCorrection(k_yaw=2.0, max_rate_radps=10.0, max_twist_rad=0.05)
+    for _ in range(20):
+        c4.update(plan, est, 0.1, stance_c=np.zeros((3, 3)))
+    assert c4.c[2] == pytest.approx(-0.05, abs=0.02)
     # rate limit
     c3 = PlanCorrection(k_lateral=100.0, k_yaw=0.0, max_rate_mps=0.05)
     c3.update(plan, est, 0.1)
