@@ -350,7 +350,7 @@ def _accuracy(quick: bool, source: str) -> dict:
     cv2.setNumThreads(1)
     n_scenes = 1 if quick else 8
     rng = np.random.default_rng(123)
-    pitch_err, height_err, rmse, det, n_obs, false_walls = [], [], [], 0, 0, []
+    pitch_err, height_err, rmse, det, n_obs, false_walls, coverage = [], [], [], 0, 0, [], []
     mount = CameraMount()
     true_h = mount.T_body_camera(0.0)[2, 3] - FLOOR_Z
     true_pitch = mount.pitch_rad
@@ -388,6 +388,11 @@ def _accuracy(quick: bool, source: str) -> dict:
         rmse.append(float(np.sqrt(np.mean(hm["elevation"][within2] ** 2))))
         within25 = floor & (np.hypot(X, Y) < 2.5)
         false_walls.append(float(hm["walls"][within25].mean()))
+        # floor coverage: free cells in the cameras' +-75 deg view, 0.6-2.5 m away, not shadowed
+        rr = np.hypot(X - hm.sensor_xy[0], Y - hm.sensor_xy[1])
+        fov = (np.abs(np.degrees(np.arctan2(Y - hm.sensor_xy[1], X - hm.sensor_xy[0]))) < 75) & (rr > 0.6)
+        seen = fov & (rr < 2.5) & ~near_obst & ~hm["shadowed"]
+        coverage.append(float(hm["observed"][seen].mean()))
     return {
         "source": source, "scenes": n_scenes, "views": 3 * n_scenes,
         "floor_pitch_error_deg_max": max(pitch_err), "floor_pitch_error_deg_mean": float(np.mean(pitch_err)),
@@ -395,6 +400,7 @@ def _accuracy(quick: bool, source: str) -> dict:
         "flat_floor_rmse_m_within_2m": float(np.mean(rmse)),
         "obstacles_5cm_within_2_5m_detected": det / n_obs, "n_obstacles": n_obs,
         "floor_cells_false_walls_fraction": float(np.mean(false_walls)),
+        "floor_cells_observed_within_2_5m": float(np.mean(coverage)),
         "targets": {"pitch_deg": 1.0, "height_m": 0.01, "rmse_m": 0.01, "detected": 0.95, "false_walls": 0.01},
     }
 
