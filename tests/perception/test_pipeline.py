@@ -217,3 +217,9 @@ def test_config_names_match_and_the_map_round_trips(tmp_path):
     back = HeightMap.load(hm.save(tmp_path / "m.npz"))
     np.testing.assert_array_equal(back["elevation"], hm["elevation"])
     assert back.header()["meta"]["grounds"][0]["found"]
+
+
+def test_warmup_runs_the_chain():
+    from quadnav.perception import pipeline
+
+    pipeline._warmup()  # compiles/loads every kernel for the pipeline's real argument types

@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from quadnav._jit import register_warmup
 from quadnav.drivers.base import RangeReading
 from quadnav.errors import InvalidInput
 from quadnav.geometry.transforms import make_transform, rpy_to_matrix
@@ -386,3 +387,27 @@ class Perception:
 def perceive_from_config(frames: Sequence[DepthFrame] | DepthFrame, cfg: Any, **runtime: Any) -> PerceptionResult:
     """:func:`perceive` with the settings of a ``PerceptionConfig``; ``runtime`` = tof, roll_rad, ..."""
     return Perception.from_config(cfg)(frames, **runtime)
+
+
+@register_warmup
+def _warmup() -> None:
+    """Run the whole chain once on a tiny synthetic view (floor + ToF), compiling every kernel for
+    the argument types the pipeline really uses (read-only frames, cached geometry)."""
+    from quadnav.geometry.transforms import CameraMount
+    from quadnav.types import CameraIntrinsics
+
+    k = CameraIntrinsics(fx=40.0, fy=40.0, cx=31.5, cy=19.5, width=64, height=40, baseline_m=0.075)
+    mount = CameraMount()
+    T = mount.T_body_camera(0.0)
+    h, th = T[2, 3] + 0.17, mount.pitch_rad
+    yn = (np.arange(k.height) - k.cy) / k.fy
+    denom = yn * math.cos(th) + math.sin(th)
+    with np.errstate(divide="ignore"):
+        z = np.where(denom > 0, h / denom, np.nan)
+    depth = np.repeat(z[:, None], k.width, axis=1).astype(np.float32)
+    depth[depth > 8.0] = np.nan
+    frame = DepthFrame(depth, k, T)
+    for occ in ("polar", "ray"):
+        perceive([frame], occlusion=occ, superpixels="never", grid_size_m=2.0,
+                 tof=(RangeReading(0.2, "ok"), T), roll_rad=0.01, pitch_rad=0.0)
+    perceive([frame], superpixels="never", grid_size_m=2.0, return_voxels=True)
