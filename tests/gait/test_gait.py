@@ -303,6 +303,35 @@ def test_rough_gait_on_a_slope_pitches_the_body_and_keeps_feet_on_the_ground():
     assert end_pitch == pytest.approx(-slope, abs=math.radians(1.5))
 
 
+@pytest.mark.parametrize("gait", ["rough", "crawl"])
+def test_paper_slope_16_deg_plans_within_joint_limits(gait):
+    def ramp(xy):
+        return np.maximum(xy[:, 0] - 0.3, 0.0) * math.tan(math.radians(16))
+
+    pl = plan_gait(BezierPath(np.array([[[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]]])), PROFILE, gait=gait, terrain=ramp)
+    assert np.all(pl.joint_targets >= PROFILE.joint_lower - 1e-9)
+    assert np.all(pl.joint_targets <= PROFILE.joint_upper + 1e-9)
+    # pitch follows the slope up to the gait's pitch limit (15 deg)
+    assert pl.body_pose[-1, 4] == pytest.approx(-math.radians(15), abs=1e-6)
+    assert pl.contacts.sum(axis=1).min() >= 3
+
+
+def test_paper_stair_10_cm_plans_off_the_edges():
+    def stair10(xy):
+        return np.where(xy[:, 0] >= STAIR_X, 0.10, 0.0)
+
+    pl = plan_gait(BezierPath(np.array([[[0.0, 0.0], [0.6, 0.0], [1.2, 0.0]]])), PROFILE, gait="rough",
+                   terrain=stair10)
+    fh = pl.footholds
+    assert np.min(np.abs(fh[:, 2] - STAIR_X)) >= PROFILE.foot_radius_m + 0.02 - 1e-9
+    # 10 cm is above the profile's max_step_m (8 cm): those steps are planned and counted
+    assert pl.meta["steps_above_max_step"] >= 4 and pl.meta["unsafe_footholds"] == 0
+    swing = ~pl.contacts
+    z = pl.feet_world[..., 2]
+    under = stair10(pl.feet_world[..., :2].reshape(-1, 2)).reshape(z.shape)
+    assert np.all((z - under - PROFILE.foot_radius_m)[swing] > -1e-9)
+
+
 def test_heightmap_terrain_is_accepted():
     from quadnav.types import HeightMap
 

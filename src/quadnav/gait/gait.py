@@ -38,11 +38,17 @@ What quadnav adds to make it walk
   end. On curves the body slows so that no foot moves faster than ``speed_mps`` relative to it.
 * ``end_stance=True`` steps every foot back under its hip at the end (and centres the body).
 * Terrain (``rough`` gait, or any gait given ``terrain``): feet land on the terrain height,
-  footholds are moved off edges and unknown cells (:func:`quadnav.gait.terrain.choose_foothold`),
-  swings clear the terrain under them, and the body height follows the mean foot height and the
-  body pitch the front-to-rear foot height difference (slopes, stairs). Nominal footholds are the
-  vertical projections of the hips (yaw-only gait frame), which puts the feet uphill of where a
-  pitched body would put them (the ``h tan(slope)`` shift a slope needs).
+  footholds are moved off edges and unknown cells (:func:`quadnav.gait.terrain.choose_foothold`;
+  a step higher than ``profile.max_step_m`` is still planned but counted in
+  ``meta["steps_above_max_step"]``), swings clear stair edges by ``SWING_CLEARANCE_M`` (lifting
+  first where needed), the body pitch follows the front-to-rear foot height difference up to
+  ``MAX_BODY_PITCH_DEG`` and the body height gives each leg its nominal extension at that pitch
+  without stretching any stance leg more than ``MAX_EXTRA_EXTENSION_M`` (stairs). Nominal
+  footholds are the vertical projections of the hips (yaw-only gait frame), which puts the feet
+  uphill of where a pitched body would put them (the ``h tan(slope)`` shift a slope needs).
+* Where the legs cannot keep up (a step has to wait for another leg's swing long enough for a
+  foot to leave its region, e.g. entering a bend), that stretch of the curve is slowed down and
+  the plan is made again (``meta["slowdowns"]``).
 * Chaining: :func:`plan_gait_with_state` also returns the :class:`GaitState` at the end (feet,
   body pose, reference leg, each leg's remaining distance to its next scheduled step and the
   current interval). Passing it as ``initial_state`` continues the same cycle on the next path;
@@ -94,6 +100,12 @@ _DS = 0.002  # arc-length grid of the simulated body [m]
 _EXT = 1.0  # straight extension of the track before the start and after the end [m]
 _SWITCH_HYSTERESIS = 0.02  # a candidate must be 2 % faster to become the reference leg
 _AT_NOMINAL_M = 0.005  # feet closer than this to their target do not step in place
+#: Largest body pitch the gait commands on slopes and stairs [deg].
+MAX_BODY_PITCH_DEG = 15.0
+#: Least height of the swinging foot sphere above the terrain under it (rough terrain) [m].
+SWING_CLEARANCE_M = 0.01
+#: On uneven footholds no leg is stretched more than this beyond the nominal body height [m].
+MAX_EXTRA_EXTENSION_M = 0.02
 
 
 # ---------------------------------------------------------------------------------------------
@@ -355,6 +367,7 @@ class _Step:
     p0: np.ndarray  # (3,) foot sphere centre at lift-off
     p1: np.ndarray  # (3,) at touchdown
     apex: float  # swing apex z of the sphere centre
+    lift: float  # fraction of the swing at each end spent (nearly) vertical
     s_lift: float
     is_ref: bool
     forced: bool
@@ -399,7 +412,8 @@ class _Planner:
         self.steps: list[_Step] = []
         self.switches = 0
         self.forced = 0
-        self.unsafe = 0  # footholds on terrain where no flat spot was found (kept at the desired spot)
+        self.unsafe = 0  # footholds on terrain where no flat spot was found (nearest known spot used)
+        self.high_steps = 0  # footholds higher/lower than the profile's max_step_m above the previous one
 
     # ---- time maps of the walking phase (t relative to its start) ----
     def s_of_t(self, t: float | np.ndarray) -> np.ndarray | float:
@@ -491,26 +505,65 @@ class _Planner:
                                  max_step_m=float(self.profile.max_step_m), search_radius_m=self.r,
                                  allowed=allowed, fallback="desired")
             self.unsafe += int(not ch.flat)
+            self.high_steps += int(not ch.within_step)
             return np.array([ch.xyz[0], ch.xyz[1], ch.xyz[2] + self.fr])
         z = float(self.ground(xy)[0])
         if not math.isfinite(z):
             raise Unreachable(f"leg {LEG_NAMES[leg]}: terrain height unknown at ({xy[0]:.3f}, {xy[1]:.3f}) m")
         return np.array([xy[0], xy[1], z + self.fr])
 
-    def apex(self, p0: np.ndarray, p1: np.ndarray) -> float:
+    def swing_shape(self, p0: np.ndarray, p1: np.ndarray) -> tuple[float, float]:
+        """Apex height and lift fraction of a swing from ``p0`` to ``p1``.
+
+        Flat ground: ``max(z0, z1) + step_height_m``, no vertical-only phase. On terrain the apex
+        also clears the highest ground under the swing by ``step_height_m``, and the lift fraction
+        is the smallest (up to the gait's ``swing_lift_fraction``) for which the foot sphere keeps
+        ``SWING_CLEARANCE_M`` above the terrain all along the swing (a rear leg climbing a stair
+        should not first rise straight up behind its hip); if none does, the apex is raised.
+        """
         top = max(p0[2], p1[2])
-        if self.terrain is not None:
-            u = np.linspace(0.0, 1.0, 21)[:, None]
-            z = self.ground(p0[:2] + (p1[:2] - p0[:2]) * u)
-            z = z[np.isfinite(z)]
-            if z.size:
-                top = max(top, float(z.max()) + self.fr)
-        return top + self.p.step_height_m
+        if self.terrain is None:
+            return top + self.p.step_height_m, 0.0
+        u = np.linspace(0.0, 1.0, 21)[:, None]
+        z = self.ground(p0[:2] + (p1[:2] - p0[:2]) * u)
+        z = z[np.isfinite(z)]
+        if z.size:
+            top = max(top, float(z.max()) + self.fr)
+        # Stepping up or down a stair, the leg is already folded (or stretched): lift less above the
+        # higher tread (the vertical-first swing clears the edge instead).
+        rise = abs(float(p1[2] - p0[2]))
+        apex = top + self.p.step_height_m * float(np.clip(1.0 - rise / 0.05, 0.3, 1.0))
+        phi = np.linspace(0.0, 1.0, 101)
+        d = p1[:2] - p0[:2]
+        n = np.linalg.norm(d)
+        ahead = d / n * self.fr if n > 1e-9 else np.zeros(2)
+        a_max = self.p.swing_lift_fraction
+        fracs = [0.0] + [a for a in (0.05, 0.1, 0.15, 0.2, 0.25, 0.3) if a <= a_max + 1e-12]
+        for _ in range(8):
+            for a in fracs:
+                path = _swing(p0, p1, apex, phi, a)
+                # ground under the sphere's centre, and the highest under its front and back edge
+                gs = [self.ground(path[:, :2] + k * ahead) for k in (-1.0, 0.0, 1.0)]
+                g0 = np.where(np.isfinite(gs[1]), gs[1], -np.inf)
+                g = np.where(np.isfinite(np.maximum.reduce(gs)), np.maximum.reduce(gs), -np.inf)
+                # Clearance over terrain that sticks out above the line between the footholds (a
+                # stair edge, a bump); elsewhere (floor, uniform slope) the foot just stays above it.
+                frac = (path[:, 0:2] - p0[:2]) @ d / max(n * n, 1e-12)
+                rise = (p1[2] - p0[2]) * self.fr / max(n, 1e-12)  # the line across the foot's width
+                base = p0[2] + (p1[2] - p0[2]) * frac + abs(rise) - self.fr
+                # (not near the footholds: those are on flat spots away from edges by construction)
+                obstacle = (g > base + 2e-3) & (phi > 0.15) & (phi < 0.85)
+                above = path[:, 2] - self.fr
+                if np.all(above >= g0 - 1e-9) and np.all(above[obstacle] >= g[obstacle] + SWING_CLEARANCE_M):
+                    return apex, a
+            apex += 0.01
+        return apex, a_max
 
     def add_step(self, leg: int, t_lift: float, p0: np.ndarray, p1: np.ndarray, s_lift: float, *,
                  is_ref: bool = False, forced: bool = False, in_place: bool = False) -> _Step:
-        st = _Step(leg, t_lift, t_lift + self.tsw, p0.copy(), p1.copy(), self.apex(p0, p1), s_lift, is_ref,
-                   forced, in_place)
+        apex, lift = self.swing_shape(p0, p1)
+        st = _Step(leg, t_lift, t_lift + self.tsw, p0.copy(), p1.copy(), apex, lift, s_lift, is_ref, forced,
+                   in_place)
         self.steps.append(st)
         return st
 
@@ -711,23 +764,22 @@ def _smoothstep(u: np.ndarray) -> np.ndarray:
 def _swing(p0: np.ndarray, p1: np.ndarray, apex: float, phi: np.ndarray, lift_fraction: float) -> np.ndarray:
     """Swing positions (M, 3) at phases ``phi`` in [0, 1].
 
-    Horizontal: smoothstep between the footholds (after ``lift_fraction`` of vertical lift);
-    vertical: quintic Bezier with control heights (z0, z0, A, A, z1, z1), so the vertical
-    velocity is zero at lift-off and touchdown and the height at mid-swing is ``apex``.
+    Horizontal: a smoothstep between the footholds, after ``lift_fraction`` of the swing spent
+    lifting straight up (and before the same spent setting down). Height: a smoothstep from the
+    lift-off to the touchdown height over the whole swing (with no lift fraction the foot follows a
+    uniform slope) plus a bump ``16 phi^2 (1 - phi)^2`` reaching ``apex`` at mid-swing. Both have
+    zero velocity at lift-off and touchdown.
     """
     a = lift_fraction
     u = (phi - a) / max(1.0 - 2.0 * a, 1e-9)
     h = _smoothstep(u)
     out = np.empty((phi.size, 3))
     out[:, :2] = p0[:2] + (p1[:2] - p0[:2]) * h[:, None]
-    z0, z1 = p0[2], p1[2]
-    A = (32.0 * apex - 6.0 * z0 - 6.0 * z1) / 20.0
+    z0, z1 = float(p0[2]), float(p1[2])
     ph = np.clip(phi, 0.0, 1.0)
-    q = 1.0 - ph
-    b01 = q**5 + 5 * ph * q**4
-    b23 = 10 * ph**2 * q**3 + 10 * ph**3 * q**2
-    b45 = 5 * ph**4 * q + ph**5
-    out[:, 2] = z0 * b01 + A * b23 + z1 * b45
+    bump = 16.0 * ph**2 * (1.0 - ph) ** 2
+    # the height change is spread over the whole swing (not only its horizontal part)
+    out[:, 2] = z0 + (z1 - z0) * _smoothstep(ph) + (apex - 0.5 * (z0 + z1)) * bump
     return out
 
 
@@ -991,19 +1043,33 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
             support_z[stance, leg] = st.p1[2]
             if np.any(swing):
                 phi = (t[swing] - st.t_lift) / (st.t_land - st.t_lift)
-                feet[swing, leg] = _swing(st.p0, st.p1, st.apex, phi, p.swing_lift_fraction)
+                feet[swing, leg] = _swing(st.p0, st.p1, st.apex, phi, st.lift)
                 contacts[swing, leg] = False
                 support_z[swing, leg] = st.p0[2] + (st.p1[2] - st.p0[2]) * _smoothstep(phi)
 
     # Body height and pitch from the feet (terrain), yaw from the curve.
     ground = support_z - fr
-    z = ground.mean(axis=1) + fr + h
     nominal = np.asarray(profile.stance_feet, dtype=np.float64)
     dx = float(nominal[[FR, FL], 0].mean() - nominal[[RR, RL], 0].mean())
     dz = ground[:, [FR, FL]].mean(axis=1) - ground[:, [RR, RL]].mean(axis=1)
-    pitch = np.clip(-np.arctan2(dz, dx), -math.radians(30), math.radians(30))
+    # Pitch follows the slope / stair, limited so that a rear leg swinging up a stair stays within
+    # its hip range (with 11/13 cm legs a 10 cm stair at full pitch, ~28 deg, is not reachable).
+    max_pitch = math.radians(MAX_BODY_PITCH_DEG)
+    pitch = np.clip(-np.arctan2(dz, dx), -max_pitch, max_pitch)
     if terrain is None and np.allclose(ground, ground[0, 0]):
         pitch[:] = 0.0
+    # Body height: the body z that gives each leg its nominal vertical extension ``h`` at this pitch
+    # (hip z = body z - sin(pitch) * hip_x), averaged over the legs, but never stretching any leg
+    # more than MAX_EXTRA_EXTENSION_M beyond it (a stair's lower feet).
+    z_leg = support_z + h + np.sin(pitch)[:, None] * np.asarray(profile.hip_xyz, dtype=np.float64)[:, 0]
+    z_stance_min = np.where(contacts, z_leg, np.inf).min(axis=1)
+    z = np.minimum(z_leg.mean(axis=1), z_stance_min + MAX_EXTRA_EXTENSION_M)
+    if not np.allclose(z, z[0]):
+        # The stance set changes at every lift-off; smooth over a swing so the body does not jerk.
+        from scipy.ndimage import uniform_filter1d
+
+        win = max(1, int(round(p.swing_time_s * control_hz)))
+        z = uniform_filter1d(z, size=win, mode="nearest")
 
     # Body shift (static gaits) / blend of the initial state's offset.
     com_local = np.asarray(getattr(profile, "com_xyz", np.zeros(3)), dtype=np.float64)[:2]
@@ -1073,6 +1139,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         "forced_steps": pl.forced,
         "reference_switches": pl.switches,
         "unsafe_footholds": pl.unsafe,
+        "steps_above_max_step": pl.high_steps,
         "slowdowns": slowdowns,
         "min_speed_scale": float(scale.min()),
         "walked_m": float(s[-1]),

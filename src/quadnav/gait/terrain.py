@@ -126,12 +126,15 @@ class FootholdChoice:
     moved_m : float
         Distance from the desired xy [m].
     flat : bool
-        Whether the spot met the flatness test (False only for ``fallback="desired"``).
+        Whether the spot met the flatness test.
+    within_step : bool
+        Whether it is within ``max_step_m`` of the previous foothold's height.
     """
 
     xyz: np.ndarray
     moved_m: float
     flat: bool
+    within_step: bool = True
 
 
 def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: float | None = None,
@@ -160,8 +163,10 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
     allowed : callable, optional
         ``allowed(xy (K, 2)) -> (K,) bool``: extra constraint (the leg's reachable region).
     fallback : {"error", "desired"}
-        What to do when no candidate is safe: raise :class:`Unreachable`, or return the desired
-        spot (if its height is known) with ``flat=False``.
+        What to do when no candidate is safe: raise :class:`Unreachable`, or relax the
+        constraints in order - first the step height (a flat spot higher than ``max_step_m``,
+        ``within_step=False``), then flatness (the nearest known spot, ``flat=False``), finally
+        the desired spot itself if its height is known.
 
     Returns
     -------
@@ -179,19 +184,25 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
     offs, dist = offs[order], dist[order]
     cand = d + offs
     z = terrain.height(cand)
-    ok = np.isfinite(z)
-    rng = terrain.local_range(cand, foot_radius_m + edge_margin_m)
-    ok &= np.isfinite(rng) & (rng <= flat_tolerance_m)
-    if previous_z is not None and np.isfinite(previous_z):
-        ok &= np.abs(z - previous_z) <= max_step_m
+    known = np.isfinite(z)
     if allowed is not None:
-        ok &= np.asarray(allowed(cand), dtype=bool)
-    idx = np.flatnonzero(ok)
-    if idx.size:
-        k = int(idx[0])
-        return FootholdChoice(np.array([cand[k, 0], cand[k, 1], z[k]]), float(dist[k]), True)
+        known &= np.asarray(allowed(cand), dtype=bool)
+    rng = terrain.local_range(cand, foot_radius_m + edge_margin_m)
+    flat = np.isfinite(rng) & (rng <= flat_tolerance_m)
+    step_ok = np.ones(len(cand), bool)
+    if previous_z is not None and np.isfinite(previous_z):
+        step_ok = np.abs(z - previous_z) <= max_step_m
+    tiers = [(known & flat & step_ok, True, True)]
+    if fallback == "desired":
+        tiers += [(known & flat, True, False), (known, False, False)]
+    for mask, is_flat, within in tiers:
+        idx = np.flatnonzero(mask)
+        if idx.size:
+            k = int(idx[0])
+            return FootholdChoice(np.array([cand[k, 0], cand[k, 1], z[k]]), float(dist[k]), is_flat,
+                                  within and bool(step_ok[k]))
     if fallback == "desired" and np.isfinite(z[0]):
-        return FootholdChoice(np.array([d[0], d[1], z[0]]), 0.0, False)
+        return FootholdChoice(np.array([d[0], d[1], z[0]]), 0.0, False, bool(step_ok[0]))
     raise Unreachable(
         f"no safe foothold within {search_radius_m * 100:.0f} cm of ({d[0]:.3f}, {d[1]:.3f}) m: the terrain there "
         f"is unknown, not flat to {flat_tolerance_m * 100:.1f} cm, or more than {max_step_m * 100:.0f} cm "
