@@ -25,13 +25,14 @@ trot: 0.3 m/s, T_sw 0.25 s, reach 5 cm, lift 4 cm
 crawl: 0.08 m/s, T_sw 0.25 s, reach 6 cm, lift 3.5 cm, margin 2 cm
     Stride 12.8 cm, cycle 1.6 s, duty 0.84; centre of mass >= 2 cm inside the support triangle;
     peak joint speed 6.7 rad/s; limit 0.086 m/s with these swings. The paper's 0.25 m/s as a
-    *statically stable* crawl needs ``swing_time_s=0.1, shift_time_s=0.05`` and 16.6 rad/s at the
+    *statically stable* crawl needs ``swing_time_s=0.1, shift_time_s=0.05`` and 16.8 rad/s at the
     joints (and a 5 cm body shift in 50 ms): not physical for this robot.
-rough: 0.05 m/s, T_sw 0.4 s, reach 5.5 cm, lift 5 cm above the highest terrain under the swing
-    Lift-first swings (20 % of the swing vertical at each end), footholds moved off edges,
-    body height and pitch following the feet, margin 2.5 cm; stride 11.9 cm, cycle 2.4 s,
-    duty 0.83; peak joint speed 6.6 rad/s; limit 0.055 m/s. The paper's 0.1 m/s plans with
-    ``swing_time_s=0.2, shift_time_s=0.1`` (0.093 m/s on the S-curve) but needs 13 rad/s.
+rough: 0.05 m/s, T_sw 0.4 s, reach 5.5 cm, lift 5 cm (less when stepping up/down a stair)
+    Swings clear stair edges (lifting straight up first, up to 20 % of the swing, where an edge
+    needs it), footholds moved off edges, body height and pitch (<= 15 deg) following the feet,
+    margin 2.5 cm; stride 11.9 cm, cycle 2.4 s, duty 0.83; peak joint speed 5.2 rad/s on flat
+    ground, 10 rad/s climbing a 10 cm stair; limit 0.055 m/s. The paper's 0.1 m/s plans with
+    ``swing_time_s=0.2, shift_time_s=0.1`` (0.093 m/s on the S-curve) but needs 10 rad/s.
 """
 
 from __future__ import annotations
