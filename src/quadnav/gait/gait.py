@@ -1007,7 +1007,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     # the swings allow, e.g. entering a bend or speeding up), slow the body there and plan again.
     scale = np.ones(track.n)
     slowdowns = 0
-    for _attempt in range(8):
+    for _attempt in range(6):
         pl = _Planner(track, profile, p, control_hz=control_hz, terrain=terrain, state=state,
                       end_stance=end_stance, body_height=h, flat_z=flat_z, spot_turn=spot_turn, speed_scale=scale)
         res = pl.run()
@@ -1016,7 +1016,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         for s_a, s_b in pl.overruns:
             i0 = int(np.clip(math.floor(track.index(s_a)), 0, track.n - 1))
             i1 = int(np.clip(math.ceil(track.index(s_b)), 0, track.n - 1))
-            scale[i0:i1 + 1] *= 0.85
+            scale[i0:i1 + 1] *= 0.7
         slowdowns += 1
     t_walk0, t_end = res["t_walk0"], res["t_end"]
 
@@ -1141,6 +1141,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         "unsafe_footholds": pl.unsafe,
         "steps_above_max_step": pl.high_steps,
         "slowdowns": slowdowns,
+        "overruns": len(pl.overruns),  # left after the last attempt (feet briefly outside their region)
         "min_speed_scale": float(scale.min()),
         "walked_m": float(s[-1]),
         "path_length_m": track.length,

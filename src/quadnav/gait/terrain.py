@@ -17,7 +17,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from quadnav.errors import InvalidInput, Unreachable
 from quadnav.types import HeightMap
@@ -76,17 +75,23 @@ def _heightmap_fn(hm: HeightMap) -> HeightFn:
     nx, ny = elev.shape
 
     def fn(xy: np.ndarray) -> np.ndarray:
-        # Fractional cell coordinates of the points relative to cell centres (row <-> x, col <-> y).
+        # Bilinear between cell centres (row <-> x, col <-> y); outside the grid: NaN.
         fi = (xy[:, 0] - ox) / res - 0.5
         fj = (xy[:, 1] - oy) / res - 0.5
         inside = (fi > -0.5) & (fi < nx - 0.5) & (fj > -0.5) & (fj < ny - 0.5)
-        coords = np.stack([np.clip(fi, 0, nx - 1), np.clip(fj, 0, ny - 1)])
-        z = ndimage.map_coordinates(elev, coords, order=1, mode="nearest")
-        # Bilinear blends NaN in from any unknown neighbour; fall back to the cell itself there,
-        # so a known cell next to an unknown one still has a height (steps stay sharp too).
+        fi = np.clip(fi, 0.0, nx - 1.0)
+        fj = np.clip(fj, 0.0, ny - 1.0)
+        i0 = np.minimum(fi.astype(np.int64), max(nx - 2, 0))
+        j0 = np.minimum(fj.astype(np.int64), max(ny - 2, 0))
+        i1, j1 = np.minimum(i0 + 1, nx - 1), np.minimum(j0 + 1, ny - 1)
+        wi, wj = fi - i0, fj - j0
+        z = ((1 - wi) * (1 - wj) * elev[i0, j0] + wi * (1 - wj) * elev[i1, j0]
+             + (1 - wi) * wj * elev[i0, j1] + wi * wj * elev[i1, j1])
+        # Bilinear blends NaN in from any unknown neighbour; fall back to the nearest cell there,
+        # so a known cell next to an unknown one still has a height.
         bad = ~np.isfinite(z)
         if np.any(bad):
-            z[bad] = ndimage.map_coordinates(elev, coords[:, bad], order=0, mode="nearest")
+            z[bad] = elev[np.rint(fi[bad]).astype(np.int64), np.rint(fj[bad]).astype(np.int64)]
         z[~inside] = np.nan
         return z
 
@@ -183,15 +188,24 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
     order = np.argsort(dist, kind="stable")
     offs, dist = offs[order], dist[order]
     cand = d + offs
-    z = terrain.height(cand)
-    known = np.isfinite(z)
-    if allowed is not None:
-        known &= np.asarray(allowed(cand), dtype=bool)
-    rng = terrain.local_range(cand, foot_radius_m + edge_margin_m)
-    flat = np.isfinite(rng) & (rng <= flat_tolerance_m)
-    step_ok = np.ones(len(cand), bool)
-    if previous_z is not None and np.isfinite(previous_z):
-        step_ok = np.abs(z - previous_z) <= max_step_m
+
+    def safe(c: np.ndarray) -> tuple[np.ndarray, ...]:
+        z = terrain.height(c)
+        known = np.isfinite(z)
+        if allowed is not None:
+            known &= np.asarray(allowed(c), dtype=bool)
+        rng = terrain.local_range(c, foot_radius_m + edge_margin_m)
+        flat = np.isfinite(rng) & (rng <= flat_tolerance_m)
+        step_ok = np.ones(len(c), bool)
+        if previous_z is not None and np.isfinite(previous_z):
+            step_ok = np.abs(z - previous_z) <= max_step_m
+        return z, known, flat, step_ok
+
+    # The desired spot itself is usually fine: test it alone before the whole search grid.
+    z, known, flat, step_ok = safe(cand[:1])
+    if known[0] and flat[0] and step_ok[0]:
+        return FootholdChoice(np.array([d[0], d[1], z[0]]), 0.0, True, True)
+    z, known, flat, step_ok = safe(cand)
     tiers = [(known & flat & step_ok, True, True)]
     if fallback == "desired":
         tiers += [(known & flat, True, False), (known, False, False)]

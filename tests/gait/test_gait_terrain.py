@@ -1,0 +1,86 @@
+"""Terrain lookup and foothold placement for the rough-terrain gait."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadnav.errors import InvalidInput, Unreachable
+from quadnav.gait.terrain import as_terrain, choose_foothold, flat_terrain
+from quadnav.types import HeightMap
+
+
+def plane_map(a=0.1, b=-0.05, c=0.02, res=0.05, shape=(40, 30), origin=(-1.0, -0.75)):
+    xs = origin[0] + (np.arange(shape[0]) + 0.5) * res
+    ys = origin[1] + (np.arange(shape[1]) + 0.5) * res
+    elev = (a * xs[:, None] + b * ys[None, :] + c).astype(np.float64)
+    return HeightMap({"elevation": elev}, res, origin), (a, b, c)
+
+
+def test_heightmap_bilinear_is_exact_on_a_plane_and_nan_outside():
+    hm, (a, b, c) = plane_map()
+    ter = as_terrain(hm, frame="body")
+    rng = np.random.default_rng(1)
+    xy = np.stack([rng.uniform(-0.95, 0.95, 200), rng.uniform(-0.7, 0.7, 200)], axis=1)
+    assert np.allclose(ter.height(xy), a * xy[:, 0] + b * xy[:, 1] + c, atol=1e-9)
+    out = ter.height(np.array([[5.0, 0.0], [0.0, -3.0]]))
+    assert np.all(np.isnan(out))
+
+
+def test_heightmap_unknown_neighbour_falls_back_to_nearest_cell():
+    elev = np.zeros((10, 10))
+    elev[5, 5] = np.nan
+    elev[4, 4] = 0.07
+    hm = HeightMap({"elevation": elev}, 0.1, (0.0, 0.0))
+    ter = as_terrain(hm)
+    # the centre of cell (4, 4) is known; a point between (4, 4) and the NaN cell takes the nearest
+    assert ter.height(np.array([[0.45, 0.45]]))[0] == pytest.approx(0.07)
+    assert ter.height(np.array([[0.47, 0.47]]))[0] == pytest.approx(0.07)
+    assert np.isnan(ter.height(np.array([[0.55, 0.55]]))[0])
+
+
+def test_as_terrain_rejects_bad_input():
+    with pytest.raises(InvalidInput, match="elevation"):
+        as_terrain(HeightMap({"walls": np.zeros((3, 3), bool)}, 0.1, (0, 0)))
+    with pytest.raises(InvalidInput, match="frame"):
+        as_terrain(plane_map()[0], frame="odom")
+    with pytest.raises(InvalidInput):
+        as_terrain(42)
+    assert as_terrain(None) is None
+    assert flat_terrain(0.3).height(np.zeros((4, 2))).tolist() == [0.3] * 4
+
+
+def step(xy):
+    return np.where(xy[:, 0] >= 0.5, 0.06, 0.0)
+
+
+def test_foothold_moves_off_an_edge_to_the_nearest_flat_spot():
+    ter = as_terrain(step)
+    ch = choose_foothold(ter, np.array([0.5, 0.0]), foot_radius_m=0.012, edge_margin_m=0.02)
+    assert ch.flat and ch.within_step
+    assert abs(ch.xyz[0] - 0.5) >= 0.032 - 1e-9
+    assert ch.moved_m == pytest.approx(0.035, abs=0.003)  # nearest grid point outside 3.2 cm
+    assert ch.xyz[2] == step(ch.xyz[None, :2])[0]
+    # a flat desired spot stays where it is
+    ch = choose_foothold(ter, np.array([0.3, 0.1]))
+    assert np.allclose(ch.xyz, [0.3, 0.1, 0.0]) and ch.moved_m == 0.0
+
+
+def test_foothold_step_height_limit_and_allowed_region():
+    ter = as_terrain(step)
+    # from a foothold 6 cm below, with a 4 cm step limit, only the lower tread qualifies
+    ch = choose_foothold(ter, np.array([0.505, 0.0]), previous_z=0.0, max_step_m=0.04)
+    assert ch.xyz[0] < 0.5 and ch.xyz[2] == 0.0
+    # restricted to x >= 0.5 nothing qualifies: error, or relaxed (higher step) with the fallback
+    allowed = lambda c: c[:, 0] >= 0.5  # noqa: E731
+    with pytest.raises(Unreachable, match="no safe foothold"):
+        choose_foothold(ter, np.array([0.505, 0.0]), previous_z=0.0, max_step_m=0.04, allowed=allowed)
+    ch = choose_foothold(ter, np.array([0.505, 0.0]), previous_z=0.0, max_step_m=0.04, allowed=allowed,
+                         fallback="desired")
+    assert ch.flat and not ch.within_step and ch.xyz[0] >= 0.532 - 1e-9
+
+
+def test_foothold_on_unknown_terrain():
+    ter = as_terrain(lambda xy: np.full(len(xy), np.nan))
+    with pytest.raises(Unreachable):
+        choose_foothold(ter, np.array([0.0, 0.0]), fallback="desired")
