@@ -57,10 +57,11 @@ def test_accumulate_kernel_matches_reference(seed):
     D, G, Fc = spec.empty()
     o = spec.origin
     _kernels.accumulate_points_kernel(pts, floor, o[0], o[1], o[2], spec.voxel_size, D, G, Fc)
+    assert D.shape == spec.zshape  # stored z-first
     Dr, Gr, Fr = accumulate_reference(pts, floor, o, spec.voxel_size, spec.shape)
-    np.testing.assert_array_equal(D, Dr)
-    np.testing.assert_array_equal(G, Gr)
-    np.testing.assert_array_equal(Fc, Fr)
+    np.testing.assert_array_equal(spec.xyz(D), Dr)
+    np.testing.assert_array_equal(spec.xyz(G), Gr)
+    np.testing.assert_array_equal(spec.xyz(Fc), Fr)
 
 
 @pytest.mark.parametrize("paper_index", [False, True])
@@ -72,7 +73,8 @@ def test_occupancy_kernel_matches_reference(seed, paper_index):
     G = np.where(D > 0, rng.random(spec.shape), np.nan).astype(np.float32)
     Fc = (D * rng.random(spec.shape)).astype(np.int32)
     sensor = np.array([0.1, 0.05, 0.2])
-    O, top, dens, fs, fn = occupancy(D, G, Fc, spec, sensor_xyz=sensor, t_slope=2.0, t_min=1.0, t_max=4.0,
+    z = spec.zfirst
+    O, top, dens, fs, fn = occupancy(z(D), z(G), z(Fc), spec, sensor_xyz=sensor, t_slope=2.0, t_min=1.0, t_max=4.0,
                                      threshold_mode="paper_index" if paper_index else "sensor_distance")
     Or, topr, densr, fsr, fnr = occupancy_reference(D, G, Fc, spec.origin, 0.1, sensor, 2.0, 1.0, 4.0, paper_index)
     np.testing.assert_array_equal(O, Or)
@@ -83,12 +85,13 @@ def test_occupancy_kernel_matches_reference(seed, paper_index):
 
 def test_threshold_is_strict_and_capped():
     spec = grid_spec(voxel_size_m=1.0, grid_size_m=4.0, height_range_m=(0.0, 1.0))
-    D = np.zeros(spec.shape, np.int32)
-    G = np.full(spec.shape, 0.5, np.float32)
+    D = np.zeros(spec.shape, np.int32)  # built as (nx, ny, nz), stored z-first below
+    G = spec.zfirst(np.full(spec.shape, 0.5, np.float32))
     # sensor at the centre of voxel (2, 2, 0): r = 1 for voxel (3, 2, 0) -> threshold min(10, 4/1 + 1) = 5
     D[3, 2, 0] = 5
     D[2, 3, 0] = 6
     D[0, 0, 0] = 10  # r = 2.83: threshold 2.41; but T_max caps the near voxels only
+    D = spec.zfirst(D)
     O, *_ = occupancy(D, G, np.zeros_like(D), spec, sensor_xyz=(0.5, 0.5, 0.5), t_slope=4.0, t_min=1.0,
                       t_max=10.0, threshold_mode="sensor_distance")
     assert not O[3, 2, 0] and O[2, 3, 0] and O[0, 0, 0]
@@ -123,9 +126,9 @@ def test_fused_depth_kernel_matches_the_stages():
             cloud, pix = depth_to_points(depth, k, T_body_camera=f.T_body_camera, stride=stride, min_depth_m=0.35,
                                          max_depth_m=10.0, return_pixels=True)
             Dr, Gr, Fr = accumulate_reference(cloud.points, fm.ravel()[pix], o, spec.voxel_size, spec.shape)
-            np.testing.assert_array_equal(D, Dr)
-            np.testing.assert_array_equal(G, Gr)
-            np.testing.assert_array_equal(Fc, Fr)
+            np.testing.assert_array_equal(spec.xyz(D), Dr)
+            np.testing.assert_array_equal(spec.xyz(G), Gr)
+            np.testing.assert_array_equal(spec.xyz(Fc), Fr)
             assert Fc.sum() > 0.2 * D.sum()
 
 

@@ -71,10 +71,12 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
     """Accumulate (N, 3) points into density D, max-height G and floor-count Fc grids.
 
     The paper's first loop: voxel index ``floor((p - origin) / w)``; points outside the grid
-    are dropped. ``floor`` (N,) uint8 flags floor points (``Fc`` counts them per voxel). ``G``
-    must start at -inf (:func:`occupancy_heightmap_kernel` turns the empty voxels' -inf to NaN).
+    are dropped. The grids are z-first, shape (nz, nx, ny): the points of a floor fall in one
+    compact slab, which keeps the scatter in cache. ``floor`` (N,) uint8 flags floor points
+    (``Fc`` counts them per voxel). ``G`` must start at -inf (:func:`occupancy_heightmap_kernel`
+    turns the empty voxels' -inf to NaN).
     """
-    nx, ny, nz = D.shape
+    nz, nx, ny = D.shape  # z-first layout: a floor (one z layer) is one compact slab
     Df = D.reshape(D.size)
     Gf = G.reshape(G.size)
     Ff = Fc.reshape(Fc.size)
@@ -91,7 +93,7 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
         fk = (pz - oz) * inv
         if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0 and fi < fnx and fj < fny and fk < fnz):  # rejects NaN
             continue
-        idx = (int(fi) * ny + int(fj)) * nz + int(fk)
+        idx = (int(fk) * nx + int(fi)) * ny + int(fj)
         Df[idx] += 1
         if pz > Gf[idx]:
             Gf[idx] = pz
@@ -113,7 +115,7 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
     ``h_cam - z * (d_f * h_over_fb)`` with ``h_over_fb = h_cam / (fx B)``.
     """
     H, W = depth.shape
-    nx, ny, nz = D.shape
+    nz, nx, ny = D.shape  # z-first layout (see accumulate_points_kernel)
     # flat views: one index computation per point instead of three wrapped 3-D indexings
     Df = D.reshape(D.size)
     Gf = G.reshape(G.size)
@@ -153,7 +155,7 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
             fk = (bz - oz) * inv
             if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0 and fi < fnx and fj < fny and fk < fnz):
                 continue
-            idx = (int(fi) * ny + int(fj)) * nz + int(fk)
+            idx = (int(fk) * nx + int(fi)) * ny + int(fj)
             Df[idx] += 1
             if bz > Gf[idx]:
                 Gf[idx] = bz
@@ -171,59 +173,59 @@ def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_m
                                O, top, col_density, reset):
     """The paper's second and third loops, fused: occupancy by threshold, floor heights, column max.
 
-    A voxel is occupied when ``D > min(T_max, T_slope / r + T_min)``; ``r`` is the distance [m]
-    from the sensor to the voxel centre, or with ``paper_index`` the literal
-    ``sqrt(i^2 + j^2 + k^2)`` in voxel indices. ``top`` (nx, ny) receives the highest occupied
-    ``G`` per column (NaN where none) and ``col_density`` the column's point count. Returns
-    (sum of G over occupied floor voxels, number of them). A voxel is a floor voxel when most
-    of its points are floor points.
+    Grids are z-first, shape (nz, nx, ny). A voxel is occupied when
+    ``D > min(T_max, T_slope / r + T_min)``; ``r`` is the distance [m] from the sensor to the
+    voxel centre, or with ``paper_index`` the literal ``sqrt(i^2 + j^2 + k^2)`` in voxel
+    indices. ``top`` (nx, ny) receives the highest occupied ``G`` per column (NaN where none)
+    and ``col_density`` the column's point count. Returns (sum of G over occupied floor voxels,
+    number of them). A voxel is a floor voxel when most of its points are floor points.
 
-    ``O`` of shape (nx, ny, nz) is written, or skipped when it has size 0. Without ``reset``,
-    ``G`` of the empty voxels becomes NaN (its documented value); with ``reset`` the
-    accumulators are instead cleared for reuse (D = Fc = 0, G = -inf) as they are read.
+    ``O`` (nz, nx, ny) is written, or skipped when it has size 0. Without ``reset``, ``G`` of
+    the empty voxels becomes NaN (its documented value); with ``reset`` the accumulators are
+    instead cleared for reuse (D = Fc = 0, G = -inf) as they are read.
     """
-    nx, ny, nz = D.shape
+    nz, nx, ny = D.shape
     write_o = O.size > 0
     f_sum = 0.0
     f_n = 0
     nan = np.float32(np.nan)
     ninf = np.float32(-np.inf)
     for i in range(nx):
-        xc = ox + (i + 0.5) * w - sx
         for j in range(ny):
-            yc = oy + (j + 0.5) * w - sy
-            best = nan
-            dens = 0
-            for k in range(nz):
-                d = D[i, j, k]
+            top[i, j] = nan
+            col_density[i, j] = 0
+    for k in range(nz):
+        zc = oz + (k + 0.5) * w - sz
+        for i in range(nx):
+            xc = ox + (i + 0.5) * w - sx
+            for j in range(ny):
+                d = D[k, i, j]
                 if d == 0:
                     if not reset:
-                        G[i, j, k] = nan  # empty: -inf from the accumulation becomes NaN
+                        G[k, i, j] = nan  # empty: -inf from the accumulation becomes NaN
                     continue
-                dens += d
+                col_density[i, j] += d
                 if paper_index:
                     r = math.sqrt(i * i + j * j + k * k)
                 else:
-                    zc = oz + (k + 0.5) * w - sz
+                    yc = oy + (j + 0.5) * w - sy
                     r = math.sqrt(xc * xc + yc * yc + zc * zc)
                 thr = t_max
                 if r > 0.0:
                     thr = min(t_max, t_slope / r + t_min)
-                g = G[i, j, k]
+                g = G[k, i, j]
                 if d > thr:
                     if write_o:
-                        O[i, j, k] = True
-                    if 2 * Fc[i, j, k] > d:
+                        O[k, i, j] = True
+                    if 2 * Fc[k, i, j] > d:
                         f_sum += g
                         f_n += 1
-                    if not (g <= best):  # first occupied voxel (best NaN) or higher
-                        best = g
+                    if not (g <= top[i, j]):  # first occupied voxel (NaN) or higher
+                        top[i, j] = g
                 if reset:
-                    D[i, j, k] = 0
-                    Fc[i, j, k] = 0
-                    G[i, j, k] = ninf
-            top[i, j] = best
-            col_density[i, j] = dens
+                    D[k, i, j] = 0
+                    Fc[k, i, j] = 0
+                    G[k, i, j] = ninf
     return f_sum, f_n
 
 

@@ -319,7 +319,9 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
     O, top, dens, f_sum, f_n = occupancy(D, G, Fc, spec, sensor_xyz=sensor, t_slope=t_slope, t_min=t_min,
                                          t_max=t_max, threshold_mode=threshold_mode, reset=not return_voxels)
     if return_voxels:
-        vox = VoxelGrid(D, G, O, spec.voxel_size, spec.origin, floor_count=Fc)
+        xyz = spec.xyz
+        vox = VoxelGrid(np.ascontiguousarray(xyz(D)), np.ascontiguousarray(xyz(G)), np.ascontiguousarray(O),
+                        spec.voxel_size, spec.origin, floor_count=np.ascontiguousarray(xyz(Fc)))
     else:
         vox = None
         _give_back(vkey, (D, G, Fc))  # cleared by the occupancy pass

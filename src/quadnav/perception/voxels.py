@@ -31,7 +31,12 @@ __all__ = ["GridSpec", "grid_spec", "voxel_grid", "occupancy"]
 
 
 class GridSpec:
-    """Geometry of a voxel grid: origin (3,) [m], voxel size [m] and shape (nx, ny, nz)."""
+    """Geometry of a voxel grid: origin (3,) [m], voxel size [m] and shape (nx, ny, nz).
+
+    The kernels' accumulators are stored z-first, shape (nz, nx, ny): the floor's points then
+    fall into one compact slab (about 60 kB per grid for 120 x 120 cells), which keeps the
+    scatter of a whole view in cache. :meth:`xyz` views such an array as (nx, ny, nz).
+    """
 
     __slots__ = ("origin", "voxel_size", "shape")
 
@@ -40,13 +45,29 @@ class GridSpec:
         self.voxel_size = voxel_size
         self.shape = shape
 
+    @property
+    def zshape(self) -> tuple[int, int, int]:
+        """Storage shape (nz, nx, ny) of the accumulators."""
+        nx, ny, nz = self.shape
+        return (nz, nx, ny)
+
     def empty(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Fresh (D, G, Fc) accumulators: int32 zeros, float32 -inf, int32 zeros.
+        """Fresh z-first (D, G, Fc) accumulators: int32 zeros, float32 -inf, int32 zeros.
 
         :func:`occupancy` turns ``G`` of the empty voxels into NaN.
         """
-        return (np.zeros(self.shape, np.int32), np.full(self.shape, -np.inf, np.float32),
-                np.zeros(self.shape, np.int32))
+        return (np.zeros(self.zshape, np.int32), np.full(self.zshape, -np.inf, np.float32),
+                np.zeros(self.zshape, np.int32))
+
+    @staticmethod
+    def xyz(a: np.ndarray) -> np.ndarray:
+        """View a z-first (nz, nx, ny) array as (nx, ny, nz) (no copy)."""
+        return a.transpose(1, 2, 0)
+
+    @staticmethod
+    def zfirst(a: np.ndarray) -> np.ndarray:
+        """A C-contiguous z-first (nz, nx, ny) copy of an (nx, ny, nz) array."""
+        return np.ascontiguousarray(np.asarray(a).transpose(2, 0, 1))
 
 
 def grid_spec(*, voxel_size_m: float = 0.05, grid_size_m: float = 6.0,
@@ -79,8 +100,10 @@ def occupancy(D: np.ndarray, G: np.ndarray, Fc: np.ndarray, spec: GridSpec, *, s
               reset: bool = False) -> tuple[np.ndarray | None, np.ndarray, np.ndarray, float, int]:
     """Run the occupancy/height-map kernel: (O, column top z, column density, floor G sum, floor voxels).
 
-    Also sets ``G`` to NaN in the empty voxels (in place). With ``reset`` the accumulators are
-    cleared for reuse instead (D = Fc = 0, G = -inf) and ``O`` is not built (None).
+    ``D``, ``G``, ``Fc`` are z-first accumulators (:meth:`GridSpec.empty`); ``O`` is returned
+    as an (nx, ny, nz) view. Also sets ``G`` to NaN in the empty voxels (in place). With
+    ``reset`` the accumulators are cleared for reuse instead (D = Fc = 0, G = -inf) and ``O``
+    is not built (None).
     """
     if threshold_mode not in ("sensor_distance", "paper_index"):
         raise InvalidInput(f"threshold_mode must be 'sensor_distance' or 'paper_index', got {threshold_mode!r}")
@@ -91,14 +114,14 @@ def occupancy(D: np.ndarray, G: np.ndarray, Fc: np.ndarray, spec: GridSpec, *, s
     if s.shape != (3,) or not np.all(np.isfinite(s)):
         raise InvalidInput(f"sensor_xyz must be 3 finite numbers, got {sensor_xyz!r}")
     nx, ny, _ = spec.shape
-    O = np.zeros(spec.shape if not reset else (0, 0, 0), np.bool_)
+    O = np.zeros(spec.zshape if not reset else (0, 0, 0), np.bool_)
     top = np.empty((nx, ny), np.float32)
     dens = np.empty((nx, ny), np.int32)
     o = spec.origin
     f_sum, f_n = _kernels.occupancy_heightmap_kernel(
         D, G, Fc, o[0], o[1], o[2], spec.voxel_size, s[0], s[1], s[2], float(t_slope), float(t_min),
         float(t_max), threshold_mode == "paper_index", O, top, dens, bool(reset))
-    return (None if reset else O), top, dens, float(f_sum), int(f_n)
+    return (None if reset else spec.xyz(O)), top, dens, float(f_sum), int(f_n)
 
 
 def voxel_grid(points: PointCloud | np.ndarray, *, voxel_size_m: float = 0.05, grid_size_m: float = 6.0,
@@ -153,4 +176,6 @@ def voxel_grid(points: PointCloud | np.ndarray, *, voxel_size_m: float = 0.05, g
     _kernels.accumulate_points_kernel(pts, floor, o[0], o[1], o[2], spec.voxel_size, D, G, Fc)
     O, *_ = occupancy(D, G, Fc, spec, sensor_xyz=sensor_xyz, t_slope=t_slope, t_min=t_min, t_max=t_max,
                       threshold_mode=threshold_mode)
-    return VoxelGrid(D, G, O, spec.voxel_size, spec.origin, floor_count=Fc)
+    xyz = spec.xyz
+    return VoxelGrid(np.ascontiguousarray(xyz(D)), np.ascontiguousarray(xyz(G)), np.ascontiguousarray(O),
+                     spec.voxel_size, spec.origin, floor_count=np.ascontiguousarray(xyz(Fc)))
