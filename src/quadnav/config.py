@@ -120,7 +120,7 @@ class PlanningConfig:
     footprint: Literal["circle", "rectangle"] = "circle"
     robot_half_length_m: float = 0.2
     max_refinements: int = 8
-    start_free_radius_m: float = 0.0
+    start_free_radius_m: float = 0.65
 
 
 @dataclass(frozen=True)
@@ -154,6 +154,8 @@ class NavigatorConfig:
     max_walk_m: float = 0.8
     explore_distance_m: float = 3.0
     face_goal_deg: float = 60.0
+    stall_cycles: int = 3
+    goal_margin: float = 0.5
     tof_stop_m: float = 0.25
     max_no_path_tries: int = 4
     sensor_timeout_s: float = 2.0

@@ -336,7 +336,7 @@ class Navigator:
         if not self._tilt_ok():
             return rec
 
-        if self.goal is not None and self.goal_distance_m() > self.goal_tolerance_m:
+        if self.goal is not None and self.goal_distance_m() > nav.goal_margin * self.goal_tolerance_m:
             # The scan covers about +-80 deg; a goal outside it would pull the plan to the wrong
             # border, so face it first.
             g = _to_body(self.pose, self.goal)
@@ -402,13 +402,17 @@ class Navigator:
             self._log("safety", "ToF obstacle closer than the stop distance: stopped, re-scanning",
                       range_m=self.io.tof.read().range_m)
         self._check_done()
+        recent = [c.walk.distance_m for c in self.cycles[-nav.stall_cycles:] if c.walk is not None]
+        if self.state is not NavState.STOPPED and len(recent) == nav.stall_cycles and sum(recent) < 0.05:
+            self._recover(rec, PlanStatus.NO_PATH, f"no progress in {nav.stall_cycles} cycles")
         self._emit(rec)
         return rec
 
     def _check_done(self) -> None:
         if self.state is NavState.STOPPED:
             return
-        if self.goal is not None and self.goal_distance_m() <= self.goal_tolerance_m:
+        # The estimate drifts (leg odometry): aim for half the tolerance so the truth lands inside it.
+        if self.goal is not None and self.goal_distance_m() <= self.config.navigator.goal_margin * self.goal_tolerance_m:
             self._stop(NavStatus.REACHED, f"goal within {self.goal_distance_m():.2f} m (estimate)")
         elif self.goal is None and np.hypot(*(self.pose[:2] - self.start_pose[:2])) >= \
                 self.config.navigator.explore_distance_m:

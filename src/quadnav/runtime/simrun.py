@@ -70,7 +70,7 @@ def _median(vals: list[float]) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
-def _offscreen_renderer(model: Any, width: int = 480, height: int = 320) -> tuple[Any, str]:
+def _offscreen_renderer(model: Any, width: int = 400, height: int = 300) -> tuple[Any, str]:
     """A MuJoCo offscreen renderer, or None and the reason it is unavailable."""
     try:
         import mujoco
@@ -146,7 +146,7 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
         cam_track.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         cam_track.trackbodyid = sim.model.body("base").id
         cam_track.distance, cam_track.elevation, cam_track.azimuth = 1.6, -30.0, 210.0
-        note = "MuJoCo offscreen frames (EGL), 4 per simulated second, beside the top-view replay"
+        note = "MuJoCo offscreen frames (EGL), one per simulated second, beside the top-view replay"
 
     def hook(robot: Any) -> None:
         state["i"] += 1
@@ -156,7 +156,7 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
             samples["t"].append(robot.now())
             samples["true"].append((p[0], p[1], p[5]))
             samples["feet"].append(robot.true_feet_world())
-        if renderer is not None and state["i"] % 12 == 0 and len(frames) < 900:
+        if renderer is not None and state["i"] % 50 == 0 and len(frames) < 400:
             renderer.update_scene(robot.data, camera=cam_track)
             frames.append(_jpeg(renderer.render()))
 

@@ -127,6 +127,18 @@ class GaitWalker:
         why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
         return res, why
 
+    @staticmethod
+    def _aim_heading(path: BezierPath, lookahead_m: float = 0.25) -> float:
+        """Bearing [rad] of the curve point ``lookahead_m`` along it, seen from the start."""
+        pts = path.sample(32)
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        k = int(np.searchsorted(s, min(lookahead_m, s[-1])))
+        d = pts[min(k, len(pts) - 1)] - pts[0]
+        if np.hypot(*d) < 1e-6:
+            t = path.derivative(0.0)[0]
+            return math.atan2(t[1], t[0])
+        return math.atan2(d[1], d[0])
+
     def _smooth_length(self, path: BezierPath) -> float:
         """Arc length [m] from the start to the first sharp bend (or the whole curve)."""
         n = 32
@@ -178,8 +190,9 @@ class GaitWalker:
         path = BezierPath(cp, frame=path.frame)
         total = np.zeros(3)
         dist_total, tilt_max = 0.0, 0.0
-        tangent = path.derivative(0.0)[0]
-        heading = math.atan2(tangent[1], tangent[0])
+        # Face the curve first: aim at the point a short way along it (the tangent at the very start
+        # can point anywhere after the planner's escape from the robot's own unseen cell).
+        heading = self._aim_heading(path)
         if abs(heading) > self.turn_in_place_rad:
             tr = self.turn(heading, stop_check=stop_check)
             total = _pose_compose(total, tr.delta_pose)
@@ -187,8 +200,9 @@ class GaitWalker:
             if tr.stopped:
                 return WalkResult(total, tr.distance_m, tr.stopped, tilt_max, {"gait": "turn"})
             path = _rotate_path(path, total[2])
-        distance_m = min(distance_m, self._smooth_length(path))
-        if distance_m < 0.05:
+        # Never less than a few centimetres: a bend right at the start is taken slowly by the gait.
+        distance_m = min(distance_m, max(self._smooth_length(path), min(0.15, path.length_m)))
+        if distance_m < 0.03:
             return WalkResult(total, dist_total, "", tilt_max, {"gait": "turn"})
         gait = self._choose_gait(path, heightmap, distance_m)
         self.gaits_used.append(gait)
@@ -207,7 +221,8 @@ class GaitWalker:
         # The walk's delta is in the rotated frame if we turned first; compose in order.
         total = _pose_compose(total, delta)
         return WalkResult(total, dist_total + dist, why, max(tilt_max, tilt),
-                          {"gait": gait, "ik_clipped_ticks": res.ik_clipped_ticks,
+                          {"gait": gait, "ik_clipped_ticks": res.ik_clipped_ticks, "aim_rad": heading,
+                           "planned_m": distance_m, "plan_s": plan.duration_s,
                            "servo_stats": res.servo_stats})
 
     def stand(self, duration_s: float) -> None:

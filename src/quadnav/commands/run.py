@@ -1,0 +1,69 @@
+"""``quadnav run``: one autonomous run of the simulated robot in a world file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+HELP = "autonomous run in a world file (perceive -> plan -> walk); writes metrics.json and report.html"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("world", metavar="WORLD.toml", help="world file (see examples/worlds/)")
+    add_run_options(p, default_out=None)
+
+
+def add_run_options(p: argparse.ArgumentParser, *, default_out: str | None) -> None:
+    p.add_argument("--gait", choices=("auto", "crawl", "trot", "rough"), default="auto",
+                   help="walking gait; auto = crawl on flat ground, rough where the map is uneven (default)")
+    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and physics (default 0)")
+    p.add_argument("--max-time", type=float, default=400.0, metavar="S",
+                   help="simulated-time limit in seconds (default 400)")
+    p.add_argument("--mode", choices=("additive", "paper", "paper_exact", "plain"), default=None,
+                   help="planner mode (default: the config's, additive)")
+    p.add_argument("--config", metavar="C.toml", help="partial TOML config of overrides")
+    p.add_argument("--out", metavar="DIR", default=default_out,
+                   help="output folder (default: runs/<world>-<seed>)")
+    p.add_argument("--no-video", action="store_true", help="skip offscreen frames in the report")
+    p.add_argument("--quiet", action="store_true", help="no per-cycle lines")
+
+
+def execute(world_path: Path, args: argparse.Namespace) -> dict:
+    from quadnav.config import load_config
+    from quadnav.runtime.simrun import run_world
+    from quadnav.sim.worlds import load_world
+
+    world = load_world(world_path)
+    out = Path(args.out) if args.out else Path("runs") / f"{world.name}-{args.seed}"
+    cfg = load_config(args.config)
+
+    def progress(rec, nav) -> None:
+        if args.quiet:
+            return
+        walked = "" if rec.walk is None else f", walked {rec.walk.distance_m:.2f} m"
+        vis = "" if math.isnan(rec.vision_ms) else f", vision {rec.vision_ms:.0f} ms"
+        print(f"  cycle {rec.index:2d}  t={nav.io.clock.now():6.1f} s  {rec.plan_status or '-':15s}"
+              f"{vis}{walked}  -> {nav.state}", flush=True)
+
+    print(f"quadnav: running '{world.name}' (seed {args.seed}, gait {args.gait}) ...", flush=True)
+    res = run_world(world, gait=args.gait, seed=args.seed, max_time_s=args.max_time, out_dir=out, config=cfg,
+                    planner_mode=args.mode, video=not args.no_video, progress=progress)
+    m = res.metrics
+    gd = m["goal_distance_m"]
+    print(f"status {m['status']}: goal {'reached' if m['reached_goal'] else 'not reached'}"
+          + ("" if gd != gd else f" (true distance {gd:.2f} m)")
+          + f", {m['collisions']} collisions, {m['falls']} falls, {m['distance_walked_m']:.1f} m walked in "
+          f"{m['sim_time_s']:.0f} s simulated ({m['wall_time_s']:.0f} s wall), {m['cycles']} cycles, "
+          f"vision {m['vision_ms_median']:.1f} ms, planning {m['plan_ms_median']:.1f} ms (medians), "
+          f"odometry drift {m['odometry_drift_m']:.2f} m")
+    print(f"metrics: {out / 'metrics.json'}")
+    print(f"report:  {res.report_path}")
+    return m
+
+
+def run(args: argparse.Namespace) -> int:
+    m = execute(Path(args.world), args)
+    json.dumps(m, default=str)
+    return 0 if m["status"] in ("reached", "explored") else 4
