@@ -171,3 +171,17 @@ def test_band_kernel_matches_reference(seed):
     v_min = int(rng.integers(0, 20))
     np.testing.assert_allclose(_kernels.band_wls_kernel(hist, step, slope, icpt, band, v_min),
                                band_sums_reference(hist, step, slope, icpt, band, v_min), rtol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_hough_votes_kernel_matches_reference(seed):
+    from quadnav.perception import _kernels
+
+    rng = np.random.default_rng(seed)
+    hist = (rng.poisson(3.0, (50, 70)) * (rng.random((50, 70)) < 0.3)).astype(np.int32)
+    hist[7] = 0  # an empty row: its max is 0, nothing votes there (min_count >= 1)
+    out = np.empty(hist.shape, np.uint8)
+    n = _kernels.hough_votes_kernel(hist, 2, 0.4, out)
+    ref = (hist >= 2) & (hist >= 0.4 * hist.max(axis=1, keepdims=True))
+    np.testing.assert_array_equal(out, np.where(ref, 255, 0))
+    assert n == ref.sum()

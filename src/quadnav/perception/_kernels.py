@@ -230,6 +230,31 @@ def occupancy_heightmap_kernel(D, G, Fc, ox, oy, oz, w, sx, sy, sz, t_slope, t_m
 
 
 @njit
+def hough_votes_kernel(hist, min_count, row_fraction, out):
+    """Binarise a v-disparity image for the Hough transform into ``out`` (uint8 0/255).
+
+    A cell votes when it holds at least ``min_count`` pixels and at least ``row_fraction`` of
+    its row's largest count. Returns the number of voting cells.
+    """
+    H, n_bins = hist.shape
+    n = 0
+    for v in range(H):
+        m = 0
+        for k in range(n_bins):
+            if hist[v, k] > m:
+                m = hist[v, k]
+        thr = row_fraction * m
+        for k in range(n_bins):
+            c = hist[v, k]
+            if c >= min_count and c >= thr:
+                out[v, k] = 255
+                n += 1
+            else:
+                out[v, k] = 0
+    return n
+
+
+@njit
 def band_wls_kernel(hist, step, slope, icpt, band, v_min):
     """Weighted least-squares sums of the histogram cells within ``band`` px of a line.
 
@@ -343,6 +368,7 @@ def _warmup() -> None:
                                np.zeros((2, 2, 2), np.bool_), np.zeros((2, 2), np.float32),
                                np.zeros((2, 2), np.int32), False)
     band_wls_kernel(h, 0.25, 0.1, 0.0, 0.5, 0)
+    hough_votes_kernel(h, 3, 0.2, np.zeros(h.shape, np.uint8))
     z = np.zeros(1, np.int64)
     shadow_sweep_kernel(z, np.zeros(1), z, np.zeros(1, np.bool_), z, z - 1, z, z - 1, np.zeros(1),
                         np.zeros(1), 1, np.zeros(1), np.zeros(1))

@@ -238,9 +238,9 @@ def ground_from_vdisparity(hist: np.ndarray, intrinsics: CameraIntrinsics, *, st
         hough_min_count = max(3, int(0.02 * intrinsics.width))
     # a cell votes if it holds enough pixels, absolutely and relative to its row's peak: a floor
     # row's peak is strong, and the bins its noise spreads into would only slow the Hough down
-    rowmax = hist.max(axis=1, keepdims=True)
-    binary = (((hist >= hough_min_count) & (hist >= hough_row_fraction * rowmax)) * np.uint8(255)).astype(np.uint8)
-    if not binary.any():
+    binary = np.empty(hist.shape, np.uint8)
+    if _kernels.hough_votes_kernel(np.ascontiguousarray(hist), int(hough_min_count), float(hough_row_fraction),
+                                   binary) == 0:
         return none
     # only lines whose disparity grows downwards (theta in (90, 180) deg) can be a floor below the camera
     lines = cv2.HoughLines(binary, 1, math.radians(hough_theta_deg), int(hough_threshold),
