@@ -71,8 +71,8 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
     """Accumulate (N, 3) points into density D, max-height G and floor-count Fc grids.
 
     The paper's first loop: voxel index ``floor((p - origin) / w)``; points outside the grid
-    are dropped. The grids are z-first, shape (nz, nx, ny): the points of a floor fall in one
-    compact slab, which keeps the scatter in cache. ``floor`` (N,) uint8 flags floor points
+    are dropped. The grids are z-first, shape (nz, nx, ny), so the points of a floor fall in
+    one compact slab. ``floor`` (N,) uint8 flags floor points
     (``Fc`` counts them per voxel). ``G`` must start at -inf (:func:`occupancy_heightmap_kernel`
     turns the empty voxels' -inf to NaN).
     """

@@ -33,9 +33,10 @@ __all__ = ["GridSpec", "grid_spec", "voxel_grid", "occupancy"]
 class GridSpec:
     """Geometry of a voxel grid: origin (3,) [m], voxel size [m] and shape (nx, ny, nz).
 
-    The kernels' accumulators are stored z-first, shape (nz, nx, ny): the floor's points then
-    fall into one compact slab (about 60 kB per grid for 120 x 120 cells), which keeps the
-    scatter of a whole view in cache. :meth:`xyz` views such an array as (nx, ny, nz).
+    The kernels' accumulators are stored z-first, shape (nz, nx, ny), so that the floor's points
+    fall into one compact slab (about 60 kB per grid for 120 x 120 cells; measured neither
+    faster nor slower than x-first on this machine). :meth:`xyz` views such an array as
+    (nx, ny, nz).
     """
 
     __slots__ = ("origin", "voxel_size", "shape")
