@@ -34,6 +34,7 @@ from quadnav.types import CameraIntrinsics, GroundPlane
 
 __all__ = [
     "detect_ground",
+    "ground_from_vdisparity",
     "ground_from_line",
     "line_from_ground",
     "derotate_disparity",
@@ -43,6 +44,7 @@ __all__ = [
     "floor_mask_from_depth",
     "floorless_depth",
     "height_above_ground",
+    "normalized_coords",
 ]
 
 
