@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scenes import FLOOR_Z, robot_frames
 
 from quadnav.config import PerceptionConfig
@@ -223,3 +225,15 @@ def test_warmup_runs_the_chain():
     from quadnav.perception import pipeline
 
     pipeline._warmup()  # compiles/loads every kernel for the pipeline's real argument types
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(st.floats(0.8, 2.0), st.floats(-0.4, 0.4), st.floats(0.1, 0.4), st.floats(0.04, 0.2))
+def test_any_box_in_view_is_mapped_where_it_is(x0, y0, side, height):
+    b = (x0, x0 + side, y0 - side / 2, y0 + side / 2, height)
+    hm = perceive(robot_frames(as_boxes(b), pans_deg=(0.0,)), superpixels="never").heightmap
+    e = hm["elevation"]
+    seen = footprint(hm, b) & hm["observed"] & ~hm["shadowed"]
+    assert seen.any() and np.all(np.abs(e[seen] - height) < 0.01)
+    raised = hm["observed"] & ~hm["shadowed"] & (e > 0.02)
+    assert not (raised & ~footprint(hm, b, grow=1)).any()
