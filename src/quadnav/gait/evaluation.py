@@ -230,8 +230,8 @@ def run_walk(plan_fn: Callable[[RobotProfile, Any], Any], *, world: Any = None, 
     meta = getattr(plan, "meta", {}) or {}
     phases = meta.get("phase_times")
     speed = float("nan")
-    if tick_time:
-        t_plan = np.asarray(plan.t[: len(tick_time)])
+    if tick_time and len(res.plan_time) == len(tick_time):
+        t_plan = np.asarray(res.plan_time)  # the executor may slow the plan down (time warp)
         tt = np.asarray(tick_time)
         if phases is not None and len(phases) >= 2 and phases[1] > phases[0]:
             t0 = float(np.interp(phases[0], t_plan, tt))

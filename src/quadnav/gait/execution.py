@@ -200,7 +200,7 @@ class ExecutionResult:
     t : ndarray (N,)
         Robot clock at each tick [s].
     planned_pose, odometry_pose : ndarray (N, 6)
-        Planned body pose and the onboard estimate, in the plan's frame.
+        Planned body pose (at ``plan_time``) and the onboard estimate, in the plan's frame.
     commanded_body_pose : ndarray (N, 6)
         Body pose given to the IK (plan + feedback corrections + levelling).
     q_cmd, q_meas : ndarray (N, 4, 3)
@@ -219,6 +219,8 @@ class ExecutionResult:
     servo_stats : dict
         The robot's servo statistics (saturation fraction per joint, clipped targets), if it has any.
     wall_time_s : float
+    plan_time : ndarray (N,)
+        Plan time executed at each tick [s] (lags ``t`` when the time warp slowed the plan).
     """
 
     t: np.ndarray
@@ -235,6 +237,7 @@ class ExecutionResult:
     abort_reason: str = ""
     servo_stats: dict[str, Any] = field(default_factory=dict)
     wall_time_s: float = 0.0
+    plan_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def final_odometry(self) -> np.ndarray:
@@ -341,8 +344,8 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
                  max_correction_rate_radps: float = 0.15, leveler: Leveler | None = None,
                  contact_threshold_n: float = 1.0, abort_tilt_rad: float = math.radians(60.0),
                  ramp_in_s: float = 0.3, lookahead_s: float | None = None, servo_lag_s: float = 0.02,
-
-                 on_tick: Any = None) -> ExecutionResult:
+                 time_warp: bool = True, warp_deadband_m: float = 0.015, warp_span_m: float = 0.03,
+                 min_rate: float = 0.2, max_stretch: float = 4.0, on_tick: Any = None) -> ExecutionResult:
     """Run a gait plan at its control rate with onboard feedback.
 
     Parameters
@@ -373,6 +376,16 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
         (default: the profile's nominal latency + ``servo_lag_s``) [s].
     servo_lag_s : float
         Tracking lag of a servo beyond its latency [s].
+    time_warp : bool
+        With feedback: slow the plan down (down to ``min_rate`` of real time) during four-feet
+        support phases while the estimated body lags the (corrected) plan along the path by more
+        than ``warp_deadband_m``, reaching
+        ``min_rate`` at ``warp_deadband_m + warp_span_m``. Keeps footholds and terrain heights
+        consistent with where the robot really is when it is slower than planned (slip, slopes).
+    warp_deadband_m, warp_span_m, min_rate : float
+        See ``time_warp``.
+    max_stretch : float
+        Give up (``completed=False``) after ``max_stretch`` times the plan's tick count.
     on_tick : callable, optional
         ``on_tick(i, robot)`` after each tick (evaluators sample ground truth here); a truthy
         return value stops the plan there (``completed=False``), e.g. for a ToF safety stop.
@@ -410,76 +423,111 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
     look = int(round((profile.servo.latency_s + servo_lag_s) / dt)) if lookahead_s is None else \
         int(round(lookahead_s / dt))
 
-    out_t = np.zeros(T)
-    out_odo = np.zeros((T, 6))
-    out_cmd_pose = np.zeros((T, 6))
-    out_qc = np.zeros((T, 4, 3))
-    out_qm = np.zeros((T, 4, 3))
-    out_c = np.zeros((T, 4), bool)
-    out_imu = np.zeros((T, 3))
-    out_lev = np.zeros((T, 2))
+    rows: dict[str, list] = {k: [] for k in ("t", "tau", "plan", "odo", "cmd", "qc", "qm", "c", "imu", "lev")}
     clipped = 0
     completed, reason = True, ""
-    n_done = 0
-    for i in range(T):
+    tau = 0.0  # position in the plan [ticks]; advances by <= 1 per tick (time warp)
+    max_ticks = int(max_stretch * T) + 1
+    k = 0
+    rate = 1.0
+    while True:
         imu = robot.imu.read()
         q_meas = robot.positions()
         touching = np.asarray(robot.foot_contacts(contact_threshold_n), bool)
-        est = odo.update(q_meas, imu, contacts_plan[i] & touching, dt)
+        i_now = min(int(round(tau)), T - 1)
+        est = odo.update(q_meas, imu, contacts_plan[i_now] & touching, dt)
+        P_now = _sample_pose(plan.body_pose, tau)
         # command the plan `look` ticks ahead: servo latency and lag
-        j = min(i + look, T - 1)
+        tj = min(tau + look * rate, T - 1.0)  # `look` real ticks ahead at the current plan rate
+        j = min(int(round(tj)), T - 1)
         stance_cmd = contacts_plan[j]
+        F_j = _sample(plan.feet_world, tj)
         if feedback:
-            corr.update(plan.body_pose[i], est, dt, stance_c=c_feet[contacts_plan[i]])
+            corr.update(P_now, est, dt, stance_c=c_feet[contacts_plan[i_now]])
             # feet that touch down now keep the correction they land with
             landing = stance_cmd & ~prev_stance_cmd
             c_feet[landing] = corr.c
-            P = corr.pose(plan.body_pose[j])
+            P = corr.pose(_sample_pose(plan.body_pose, tj))
             target = np.empty((4, 3))
+            u_sw = _sample(s_swing, tj)
             for leg in range(4):
-                f = plan.feet_world[j, leg]
+                f = F_j[leg]
                 if stance_cmd[leg]:
                     target[leg] = PlanCorrection.apply(c_feet[leg], f)
                 else:
                     # swing: from the lift-off correction to the current one
-                    u = s_swing[j, leg]
+                    u = u_sw[leg]
                     target[leg] = (1 - u) * PlanCorrection.apply(c_feet[leg], f) + u * PlanCorrection.apply(corr.c, f)
             prev_stance_cmd = stance_cmd
         else:
-            P = np.array(plan.body_pose[j], float)
-            target = np.array(plan.feet_world[j], float)
+            P = _sample_pose(plan.body_pose, tj)
+            target = F_j
         cmd_pose = P.copy()
         if leveling:
-            cmd_pose[3:5] += lev.update(np.array([imu.roll, imu.pitch]), plan.body_pose[i, 3:5], dt)
-        fb = _to_body(target, cmd_pose)
-        chk = workspace_check(profile, fb)
+            cmd_pose[3:5] += lev.update(np.array([imu.roll, imu.pitch]), P_now[3:5], dt)
+        chk = workspace_check(profile, _to_body(target, cmd_pose))
         if not chk.ok.all():
             clipped += 1
         q_cmd = chk.q
         robot.command(JointTargets(q_cmd, robot.now()))
-        out_t[i] = robot.now()
-        out_odo[i] = est
-        out_cmd_pose[i] = cmd_pose
-        out_qc[i] = q_cmd
-        out_qm[i] = q_meas
-        out_c[i] = touching
-        out_imu[i] = (imu.roll, imu.pitch, imu.yaw)
-        out_lev[i] = lev.offset
-        n_done = i + 1
+        for key, v in (("t", robot.now()), ("tau", tau), ("plan", P_now), ("odo", est), ("cmd", cmd_pose),
+                       ("qc", q_cmd), ("qm", q_meas), ("c", touching), ("imu", (imu.roll, imu.pitch, imu.yaw)),
+                       ("lev", lev.offset.copy())):
+            rows[key].append(v)
         robot.sleep(dt)
-        if on_tick is not None and on_tick(i, robot):
+        if on_tick is not None and on_tick(k, robot):
             completed, reason = False, "stopped by on_tick"
             break
         if max(abs(imu.roll), abs(imu.pitch)) > abort_tilt_rad:
             completed, reason = False, f"tilt {math.degrees(max(abs(imu.roll), abs(imu.pitch))):.0f} deg (fell)"
             break
-    sl = slice(0, n_done)
+        k += 1
+        if tau >= T - 1:
+            break
+        if k >= max_ticks:
+            completed, reason = False, f"robot lagged its plan: stretched beyond {max_stretch:g}x"
+            break
+        rate = 1.0
+        if feedback and time_warp and contacts_plan[i_now].all() and contacts_plan[j].all():
+            # slow the plan down while the robot lags behind it along the path; only with all four
+            # feet down (stretching a swing of a static gait would leave the robot on three legs)
+            yaw = float(corr.pose(P_now)[5])
+            lag = float((corr.pose(P_now)[:2] - est[:2]) @ np.array([math.cos(yaw), math.sin(yaw)]))
+            rate = float(np.clip(1.0 - (lag - warp_deadband_m) / warp_span_m, min_rate, 1.0))
+        tau = min(tau + rate, T - 1.0)
     stats = dict(robot.stats) if hasattr(robot, "stats") else {}
-    return ExecutionResult(t=out_t[sl], planned_pose=np.array(plan.body_pose[sl]), odometry_pose=out_odo[sl],
-                           commanded_body_pose=out_cmd_pose[sl], q_cmd=out_qc[sl], q_meas=out_qm[sl],
-                           contacts=out_c[sl], imu_rpy=out_imu[sl], leveling_offset=out_lev[sl],
+    arr = {key: np.array(v) for key, v in rows.items()}
+    plan_time = np.interp(arr["tau"], np.arange(T), plan.t) if len(arr["tau"]) else np.zeros(0)
+    return ExecutionResult(t=arr["t"], planned_pose=arr["plan"].reshape(-1, 6), odometry_pose=arr["odo"].reshape(-1, 6),
+                           commanded_body_pose=arr["cmd"].reshape(-1, 6), q_cmd=arr["qc"].reshape(-1, 4, 3),
+                           q_meas=arr["qm"].reshape(-1, 4, 3), contacts=arr["c"].reshape(-1, 4).astype(bool),
+                           imu_rpy=arr["imu"].reshape(-1, 3), leveling_offset=arr["lev"].reshape(-1, 2),
                            ik_clipped_ticks=clipped, completed=completed, abort_reason=reason, servo_stats=stats,
-                           wall_time_s=time.perf_counter() - wall0)
+                           wall_time_s=time.perf_counter() - wall0, plan_time=plan_time)
+
+
+def _sample(a: np.ndarray, tau: float) -> np.ndarray:
+    """Linear interpolation of a per-tick array at fractional tick ``tau``."""
+    i0 = int(math.floor(tau))
+    i1 = min(i0 + 1, a.shape[0] - 1)
+    w = tau - i0
+    if w <= 1e-12 or i1 == i0:
+        return np.array(a[i0], float)
+    return (1.0 - w) * np.asarray(a[i0], float) + w * np.asarray(a[i1], float)
+
+
+def _sample_pose(poses: np.ndarray, tau: float) -> np.ndarray:
+    """Pose (6,) at fractional tick ``tau`` (angles interpolated along the short way)."""
+    i0 = int(math.floor(tau))
+    i1 = min(i0 + 1, poses.shape[0] - 1)
+    w = tau - i0
+    p0 = np.array(poses[i0], float)
+    if w <= 1e-12 or i1 == i0:
+        return p0
+    p1 = np.asarray(poses[i1], float)
+    out = (1.0 - w) * p0 + w * p1
+    out[3:] = p0[3:] + w * wrap_angle(p1[3:] - p0[3:])
+    return out
 
 
 def _to_body(feet_world: np.ndarray, pose: np.ndarray) -> np.ndarray:
