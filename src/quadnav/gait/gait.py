@@ -489,8 +489,12 @@ class _Planner:
             return np.array([xy[0], xy[1], self.flat_z + self.fr])
         if self.p.terrain_footholds:
             nom = self.nominal[leg]
-            # Inside the region at touchdown; a spot further back simply makes the leg step earlier.
+            # Inside the region at touchdown and for at least half of the planned stance: a spot
+            # further back makes the leg step earlier, but one it would leave at once cannot be
+            # fitted into a one-leg-at-a-time schedule.
             s_chk = [s_land]
+            if math.isfinite(s_next) and s_next > s_land:
+                s_chk.append(s_land + 0.5 * (s_next - s_land))
 
             def allowed(c: np.ndarray) -> np.ndarray:
                 ok = np.ones(len(c), bool)
@@ -498,12 +502,14 @@ class _Planner:
                     sxy, syaw = self.track.pose(s)
                     cc, sn = math.cos(syaw[0]), math.sin(syaw[0])
                     dx, dy = c[:, 0] - sxy[0, 0], c[:, 1] - sxy[0, 1]
-                    ok &= np.hypot(cc * dx + sn * dy - nom[0], -sn * dx + cc * dy - nom[1]) <= self.r
+                    ok &= np.hypot(cc * dx + sn * dy - nom[0], -sn * dx + cc * dy - nom[1]) <= self.r_hard - 1e-3
                 return ok
 
+            _, _, yaw = self.track.pose1(s_land)
             ch = choose_foothold(self.terrain, xy, previous_z=prev_z - self.fr, foot_radius_m=self.fr,
                                  max_step_m=float(self.profile.max_step_m), search_radius_m=self.r,
-                                 allowed=allowed, fallback="desired")
+                                 allowed=allowed, fallback="desired",
+                                 forward=np.array([math.cos(yaw), math.sin(yaw)]))
             self.unsafe += int(not ch.flat)
             self.high_steps += int(not ch.within_step)
             return np.array([ch.xyz[0], ch.xyz[1], ch.xyz[2] + self.fr])
@@ -685,7 +691,12 @@ class _Planner:
                 for j, f in fr.items():
                     if f > 0 and math.isfinite(exit_s[j]):
                         D = min(D, (exit_s[j] - s_l) / f)
-                D = max(D, 1e-4)
+                # ... but not below what the swings allow at the current speed (one swing plus a shift
+                # window per quarter cycle for static gaits, one swing per half cycle for the trot):
+                # a leg that still leaves early then steps at its exit (and the stretch is slowed).
+                slot = self.tsw + (0.5 * self.p.shift_time_s if self.static else 0.0)
+                d_min = (4.0 if self.static else 2.0) * (float(self.s_of_t(t_l - t_walk0 + slot)) - s_l)
+                D = max(D, min(d_min, d_ref if math.isfinite(d_ref) else d_min), 1e-4)
                 if D < d_ref - 1e-6:
                     xy, e = self.place_mid_rule(leg, s_land, s_l + D)
                 interval = D
@@ -705,8 +716,8 @@ class _Planner:
             feet[leg] = p1
             land_t[leg] = t_land
             exit_s[leg] = self.exit(leg, p1[:2], s_land)
-            if is_ref:
-                exit_s[leg] = max(exit_s[leg], next_s[leg])  # the reference leg steps on schedule
+            if is_ref and exit_s[leg] > next_s[leg] - 1e-6:
+                exit_s[leg] = max(exit_s[leg], next_s[leg])  # on schedule (not a rounding-early exit)
             if not self.static:
                 # Trot: a diagonal pair always steps together, whichever of the two triggered it.
                 j = _DIAGONAL[leg]

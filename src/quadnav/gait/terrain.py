@@ -6,9 +6,10 @@ the path frame's z = 0, NaN unknown) or any callable ``height(xy (N, 2)) -> (N,)
 
 Foothold placement (paper 4.6, rough-terrain gait): a desired foothold is moved to the nearest
 *safe* spot within a search radius. A spot is safe when the terrain under the foot disc, widened
-by ``edge_margin_m``, is known and flat to within ``flat_tolerance_m`` (so the foot is never put on
-a step edge or a riser), and when it is no higher or lower than ``max_step_m`` from the leg's
-previous foothold (the highest step the robot may climb).
+by ``edge_margin_m``, is known and even to within ``flat_tolerance_m`` about a local plane (so the
+foot is never put on a step edge or a riser, while a uniform slope is fine), and when it is no
+higher or lower than ``max_step_m`` from the leg's previous foothold (the highest step the robot
+may climb). The search prefers spots that do not move the foot backwards (a shorter stance).
 """
 
 from __future__ import annotations
@@ -50,9 +51,12 @@ class Terrain:
         return z
 
     def local_range(self, xy: np.ndarray, radius_m: float, n_ring: int = 12) -> np.ndarray:
-        """Height range max-min [m] over a disc of ``radius_m`` around each point (N, 2), shape (N,).
+        """Unevenness [m] of the ground over a disc of ``radius_m`` around each point (N, 2), shape (N,).
 
-        Sampled at the centre and on two rings (half and full radius); NaN if any sample is unknown.
+        The ground is sampled at the centre and on two rings (half and full radius); a plane is
+        fitted to the samples by least squares and the range (max - min) of the residuals is
+        returned, so a uniform slope counts as even and a step edge or a bump does not. NaN if
+        any sample is unknown.
         """
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         ang = np.linspace(0.0, 2 * np.pi, n_ring, endpoint=False)
@@ -60,7 +64,9 @@ class Terrain:
         offs = np.concatenate([[[0.0, 0.0]], 0.5 * radius_m * ring, radius_m * ring])  # (K, 2)
         pts = (xy[:, None, :] + offs[None]).reshape(-1, 2)
         z = self.height(pts).reshape(xy.shape[0], -1)
-        return z.max(axis=1) - z.min(axis=1)  # NaN propagates
+        A = np.concatenate([np.ones((len(offs), 1)), offs], axis=1)  # (K, 3): plane a + b dx + c dy
+        resid = z - (z @ np.linalg.pinv(A).T) @ A.T
+        return resid.max(axis=1) - resid.min(axis=1)  # NaN propagates
 
 
 def flat_terrain(z0: float = 0.0) -> Terrain:
@@ -146,7 +152,8 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
                     foot_radius_m: float = 0.012, edge_margin_m: float = 0.02, flat_tolerance_m: float = 0.015,
                     max_step_m: float = 0.08, search_radius_m: float = 0.04, search_step_m: float = 0.005,
                     allowed: Callable[[np.ndarray], np.ndarray] | None = None,
-                    fallback: str = "error") -> FootholdChoice:
+                    fallback: str = "error", forward: np.ndarray | None = None,
+                    backward_penalty: float = 1.0) -> FootholdChoice:
     """Nearest safe foothold to ``desired_xy`` on the terrain.
 
     Parameters
@@ -167,6 +174,12 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
         Candidates lie on a square grid of ``search_step_m`` within ``search_radius_m`` [m].
     allowed : callable, optional
         ``allowed(xy (K, 2)) -> (K,) bool``: extra constraint (the leg's reachable region).
+    forward : ndarray, shape (2,), optional
+        Walking direction. Moving a foothold backwards shortens its stance (the leg must step
+        again sooner), so candidates are ranked by ``distance + backward_penalty * max(0, -offset
+        . forward)`` instead of plain distance.
+    backward_penalty : float
+        See ``forward``.
     fallback : {"error", "desired"}
         What to do when no candidate is safe: raise :class:`Unreachable`, or relax the
         constraints in order - first the step height (a flat spot higher than ``max_step_m``,
@@ -185,7 +198,12 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
     dist = np.hypot(offs[:, 0], offs[:, 1])
     keep = dist <= search_radius_m + 1e-12
     offs, dist = offs[keep], dist[keep]
-    order = np.argsort(dist, kind="stable")
+    rank = dist
+    if forward is not None:
+        f = np.asarray(forward, dtype=np.float64).reshape(2)
+        f = f / max(float(np.hypot(*f)), 1e-12)
+        rank = dist + backward_penalty * np.maximum(0.0, -(offs @ f))
+    order = np.argsort(rank, kind="stable")
     offs, dist = offs[order], dist[order]
     cand = d + offs
 
