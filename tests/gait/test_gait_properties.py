@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -64,3 +65,14 @@ def test_crawl_joint_targets_within_limits_and_statically_stable_on_random_curve
     pl = plan_gait(curve, PROFILE, gait="crawl")
     _check(pl)
     assert pl.contacts.sum(axis=1).min() >= 3
+
+
+@settings(max_examples=8, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(angle=st.floats(-2 * math.pi, 2 * math.pi).filter(lambda a: abs(a) > 0.05),
+       gait=st.sampled_from(["crawl", "trot"]))
+def test_spot_turns_reach_any_angle_within_limits(angle, gait):
+    from quadnav.gait import plan_spot_turn
+
+    pl = plan_spot_turn(angle, PROFILE, gait=gait)
+    assert pl.body_pose[-1, 5] == pytest.approx(angle, abs=1e-6)
+    _check(pl)
