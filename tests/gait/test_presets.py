@@ -65,3 +65,19 @@ def test_gait_config_defaults_are_the_crawl_preset():
               "shift_time_s", "accel_mps2"):
         assert getattr(cfg, k) == getattr(p, k), k
     assert cfg.body_height_m == PROFILE.body_height_m
+
+
+@pytest.mark.parametrize("gait,speed", [("trot", 0.5), ("crawl", 0.25), ("rough", 0.1), ("crawl", 0.05)])
+def test_params_for_speed_make_the_paper_speeds_plannable(gait, speed):
+    from quadnav.gait import params_for_speed
+
+    kw = params_for_speed(gait, speed)
+    p = get_preset(gait).with_(swing_time_s=kw["swing_time_s"], shift_time_s=kw["shift_time_s"])
+    assert speed <= p.max_speed_mps() * 0.9 + 1e-12
+    if speed <= 0.9 * get_preset(gait).max_speed_mps():
+        assert kw["swing_time_s"] == get_preset(gait).swing_time_s  # feasible presets are kept
+    path = BezierPath(np.array([[[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]]]))
+    pl = plan_gait(path, PROFILE, gait=gait, **kw)
+    assert pl.contacts.sum(axis=1).min() >= (3 if get_preset(gait).static else 2)
+    with pytest.raises(InvalidInput):
+        params_for_speed(gait, -1.0)

@@ -42,7 +42,7 @@ from typing import Any
 
 from quadnav.errors import InvalidInput
 
-__all__ = ["GaitPreset", "PRESETS", "GAIT_NAMES", "STEP_SLACK", "get_preset", "describe_preset"]
+__all__ = ["GaitPreset", "PRESETS", "GAIT_NAMES", "STEP_SLACK", "get_preset", "describe_preset", "params_for_speed"]
 
 #: Steps are planned within ``(1 - STEP_SLACK) * reach_radius_m``: the margin keeps a foot inside
 #: its region when a step has to wait for another leg's swing or the body changes speed.
@@ -150,3 +150,32 @@ def describe_preset(gait: str, speed_mps: float | None = None) -> dict[str, Any]
     stride = p.stride_m(v)
     return {**asdict(p), "speed_mps": v, "stride_m": stride, "cycle_s": stride / v,
             "duty_factor": p.duty_factor(v), "steps_per_s_per_leg": v / stride, "max_speed_mps": p.max_speed_mps()}
+
+
+def params_for_speed(gait: str, speed_mps: float, *, margin: float = 0.1) -> dict[str, float]:
+    """Keyword arguments for ``plan_gait`` that make ``gait`` feasible at ``speed_mps``.
+
+    Keeps the preset where it is feasible; otherwise shortens the swing (and, for the static
+    gaits, the body-shift time in the same proportion) until the speed is ``margin`` below the
+    gait's limit (:meth:`GaitPreset.max_speed_mps`). Faster swings mean faster joints: check the
+    plan's peak joint speed (:func:`quadnav.gait.gait_summary`) against the servos.
+
+    Returns
+    -------
+    dict
+        ``speed_mps``, ``swing_time_s`` and ``shift_time_s``.
+    """
+    p = get_preset(gait)
+    v = float(speed_mps)
+    if not (v > 0 and v == v and v != float("inf")):
+        raise InvalidInput(f"speed_mps must be a positive number, got {speed_mps!r}")
+    t_sw, shift = p.swing_time_s, p.shift_time_s
+    if v > p.max_speed_mps() * (1.0 - margin):
+        r = p.reach_radius_m * (1.0 - STEP_SLACK)
+        if p.static:
+            k = 0.5 * shift / t_sw  # body-shift window per unit swing time
+            t_sw = r * (1.0 - margin) / (2.0 * v * (0.75 + k))
+            shift = 2.0 * k * t_sw
+        else:
+            t_sw = 2.0 * r * (1.0 - margin) / v
+    return {"speed_mps": v, "swing_time_s": t_sw, "shift_time_s": shift}
