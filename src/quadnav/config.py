@@ -142,6 +142,16 @@ class GaitConfig:
     stability_margin_m: float = 0.02
     shift_time_s: float = 0.25
     accel_mps2: float = 0.5
+    # execution on the robot (arguments of quadnav.gait.execution.execute_plan)
+    feedback: bool = True
+    k_lateral: float = 1.0
+    k_yaw: float = 1.0
+    max_correction_rate_mps: float = 0.03
+    max_correction_rate_radps: float = 0.15
+    servo_lag_s: float = 0.02
+    time_warp: bool = True
+    leveling_kp: float = 0.0
+    leveling_ki: float = 0.5
 
 
 @dataclass(frozen=True)
