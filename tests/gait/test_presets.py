@@ -48,11 +48,13 @@ def test_paper_speeds_are_the_target_ordering():
 
 @pytest.mark.parametrize("gait", GAIT_NAMES)
 def test_presets_plan_within_servo_speed(gait):
-    """On a 1 m curve the preset's joint targets never move faster than the servos' no-load speed."""
+    """On a 1 m curve the static gaits' joint targets never move faster than the servos' no-load
+    speed; the trot's short swings ask up to ~25 % more (chosen from simulation, see presets)."""
     path = BezierPath(np.array([[[0.0, 0.0], [0.5, 0.0], [1.0, 0.3]]]))
     pl = plan_gait(path, PROFILE, gait=gait)
     s = gait_summary(pl, PROFILE)
-    assert s["peak_joint_speed_rad_s"] <= PROFILE.servo.no_load_speed_rad_s * 1.02
+    factor = 1.02 if get_preset(gait).static else 1.3
+    assert s["peak_joint_speed_rad_s"] <= PROFILE.servo.no_load_speed_rad_s * factor
     assert s["walking_speed_mps"] <= get_preset(gait).speed_mps + 1e-9
     assert s["walking_speed_mps"] >= 0.6 * get_preset(gait).speed_mps
 

@@ -631,7 +631,7 @@ class _Planner:
             next_s[ref] = 0.0
         # Static gaits: time for the body shift before the first swing; trot: a short pause with
         # four feet down after the in-place steps.
-        t_walk0 = t + gap if self.static else (t + 0.05 if self.steps else t)
+        t_walk0 = t + gap if self.static else t + 0.1
 
         # ---- walking: the paper's event loop in body progress s ----
         exit_s = np.array([self.exit(leg, feet[leg, :2], 0.0) for leg in range(4)])

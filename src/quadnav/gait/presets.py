@@ -17,11 +17,14 @@ The limit that decides the presets is the servos: a "25 kg.cm" hobby servo turns
 stride in ``swing_time_s``. Figures below are from ``plan_gait`` on the 5 m S-curve of
 ``benchmarks/bench_gait.py`` (peak joint speed = largest change of any joint target per 20 ms).
 
-trot: 0.3 m/s, T_sw 0.25 s, reach 5 cm, lift 4 cm
-    Stride 16.5 cm, cycle 0.55 s, duty 0.55; peak joint speed 6.6 rad/s; 0.26 m/s average while
-    walking the S-curve (slower in bends). The paper's 0.5 m/s is planned with
-    ``speed_mps=0.5, swing_time_s=0.18, reach_radius_m=0.06`` (0.40 m/s on the S-curve) but needs
-    10.6 rad/s at the hip: beyond these servos (their no-load speed is 7 rad/s).
+trot: 0.25 m/s, T_sw 0.18 s, reach 5 cm, lift 4 cm
+    Stride 13.5 cm, cycle 0.54 s, duty 0.67. Chosen from MuJoCo runs with the executor of
+    :mod:`quadnav.gait.execution` (servo model, randomised physics, 2 m straight, seeds 0-9):
+    0.25 m/s with 0.18 s swings walked 9 of 10, 0.2 m/s with 0.2 s swings 9 of 10, while
+    0.25-0.3 m/s with 0.25 s swings fell in 8 of 8 (short swings keep the robot on four feet
+    longer). The plan asks up to 8.6 rad/s at the joints, above the servos' 7 rad/s no-load
+    speed; the simulated servos lag and it still walks. The paper's 0.5 m/s plans with
+    ``params_for_speed("trot", 0.5)`` (0.16 s swings, 0.40 m/s average on the S-curve, 10 rad/s).
 crawl: 0.08 m/s, T_sw 0.25 s, reach 6 cm, lift 3.5 cm, margin 2 cm
     Stride 12.8 cm, cycle 1.6 s, duty 0.84; centre of mass >= 2 cm inside the support triangle;
     peak joint speed 6.7 rad/s; limit 0.086 m/s with these swings. The paper's 0.25 m/s as a
@@ -125,7 +128,7 @@ class GaitPreset:
 
 
 PRESETS: dict[str, GaitPreset] = {
-    "trot": GaitPreset("trot", speed_mps=0.3, step_height_m=0.04, swing_time_s=0.25, reach_radius_m=0.05,
+    "trot": GaitPreset("trot", speed_mps=0.25, step_height_m=0.04, swing_time_s=0.18, reach_radius_m=0.05,
                        static=False, accel_mps2=0.25),
     "crawl": GaitPreset("crawl", speed_mps=0.08, step_height_m=0.035, swing_time_s=0.25, reach_radius_m=0.06,
                         static=True, stability_margin_m=0.02, shift_time_s=0.25, accel_mps2=0.5),
