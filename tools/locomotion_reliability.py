@@ -40,7 +40,7 @@ def main() -> None:
     prof = load_robot("spotmicro")
     rng = np.random.default_rng(args.seed)
     falls = moves = 0
-    walked = odo_err = 0.0
+    walked = odo_err = est_walked = 0.0
     for trial in range(args.trials):
         sim = SimRobot(None, robot=prof, seed=args.seed * 100 + trial)
         w = GaitWalker(sim, prof, gait=args.walk_gait, turn_gait=args.turn_gait)
@@ -60,13 +60,15 @@ def main() -> None:
             d = p1[:2] - p0[:2]
             true_delta = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
             walked += float(np.hypot(*true_delta))
+            est_walked += float(np.hypot(*r.delta_pose[:2]))
             odo_err += float(np.hypot(*(true_delta - r.delta_pose[:2])))
             if r.stopped:
                 falls += 1
                 print(f"trial {trial} move {k}: fell walking {length:.2f} m ({r.stopped})")
                 break
     print(f"{args.walk_gait} walks / {args.turn_gait} turns: {falls} falls in {moves} moves; "
-          f"{walked:.2f} m walked; odometry error {odo_err / max(walked, 1e-9) * 100:.0f} % of distance")
+          f"{walked:.2f} m walked; odometry error {odo_err / max(walked, 1e-9) * 100:.0f} % of distance; "
+          f"true / estimated distance {walked / max(est_walked, 1e-9):.3f} (the walker's odometry_scale)")
 
 
 if __name__ == "__main__":

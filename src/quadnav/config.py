@@ -88,7 +88,7 @@ class PerceptionConfig:
     t_min: float = 1.5
     t_max: float = 10.0
     threshold_mode: Literal["sensor_distance", "paper_index"] = "sensor_distance"
-    occlusion: Literal["polar", "ray", "none"] = "polar"
+    occlusion: Literal["polar", "ray", "none"] = "ray"
     occluder_height_m: float = 0.03
     max_step_m: float = 0.06
     tof_fov_deg: float = 25.0
@@ -121,6 +121,7 @@ class PlanningConfig:
     robot_half_length_m: float = 0.2
     max_refinements: int = 8
     start_free_radius_m: float = 0.65
+    safety_margin_m: float = 0.08
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,7 @@ class GaitConfig:
     body_height_m: float = 0.17
     reach_radius_m: float = 0.06
     self_leveling: bool = True
+    odometry_scale: float = 0.87
     stability_margin_m: float = 0.02
     shift_time_s: float = 0.25
     accel_mps2: float = 0.5

@@ -295,8 +295,9 @@ class Navigator:
         beam_x = make_transform(rot_y(-math.pi / 2))
         tof = [(r, self.robot.tof.T_body_tof(a) @ beam_x) for r, a in getattr(self, "_tof_views", [])
                if r.status == "ok"]
+        imu = self.io.imu.read()  # levels the map and de-rolls each view (v-disparity needs no roll)
         t0 = time.perf_counter()
-        res = self._perception(frames, tof=tof or None)
+        res = self._perception(frames, tof=tof or None, roll_rad=imu.roll, pitch_rad=imu.pitch)
         rec.vision_ms = (time.perf_counter() - t0) * 1e3
         rec.stage_ms.update({f"vision.{k}": v * 1e3 for k, v in res.timings.items()})
         rec.ground = list(res.grounds)
@@ -315,6 +316,9 @@ class Navigator:
             cfg = replace(cfg, goal_policy="nearest" if inside else "project")
         t0 = time.perf_counter()
         pp = plan_from_config(hm, (0.0, 0.0), goal_body, cfg, robot=self.robot)
+        if pp.result.status is PlanStatus.INVALID_GOAL and cfg.goal_policy == "project":
+            # No free border cell is reachable toward the goal: get as close to it as the map allows.
+            pp = plan_from_config(hm, (0.0, 0.0), goal_body, replace(cfg, goal_policy="nearest"), robot=self.robot)
         rec.plan_ms = (time.perf_counter() - t0) * 1e3
         res = pp.result
         rec.plan_status = str(res.status)
@@ -380,9 +384,6 @@ class Navigator:
             self._recover(rec, pp.result.status, pp.result.message)
             self._emit(rec)
             return rec
-        self._no_path_tries = 0
-        self._wide_scan = False
-
         self._goto(NavState.WALK, f"path {pp.result.length_m:.2f} m")
         length = pp.bezier.length_m
         to_walk = min(nav.max_walk_m, max(nav.walk_fraction * length, min(length, nav.min_walk_m)))
@@ -394,6 +395,9 @@ class Navigator:
         rec.walk = wr
         self.pose = _pose_compose(self.pose, wr.delta_pose)
         self.distance_walked_m += wr.distance_m
+        if np.hypot(*wr.delta_pose[:2]) >= 0.05:
+            self._no_path_tries = 0  # real progress ends a recovery episode
+            self._wide_scan = False
         self._log("walk", f"walked {wr.distance_m:.2f} m" + (f", stopped: {wr.stopped}" if wr.stopped else ""),
                   pose=self.pose.tolist(), stopped=wr.stopped)
         if wr.stopped == "tilt" or wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
@@ -412,7 +416,8 @@ class Navigator:
         if self.state is NavState.STOPPED:
             return
         # The estimate drifts (leg odometry): aim for half the tolerance so the truth lands inside it.
-        if self.goal is not None and self.goal_distance_m() <= self.config.navigator.goal_margin * self.goal_tolerance_m:
+        if self.goal is not None and \
+                self.goal_distance_m() <= self.config.navigator.goal_margin * self.goal_tolerance_m:
             self._stop(NavStatus.REACHED, f"goal within {self.goal_distance_m():.2f} m (estimate)")
         elif self.goal is None and np.hypot(*(self.pose[:2] - self.start_pose[:2])) >= \
                 self.config.navigator.explore_distance_m:

@@ -160,7 +160,7 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
             renderer.update_scene(robot.data, camera=cam_track)
             frames.append(_jpeg(renderer.render()))
 
-    walker = GaitWalker(sim, profile, gait=gait, tick_hook=hook)
+    walker = GaitWalker(sim, profile, gait=gait, tick_hook=hook, odometry_scale=cfg.gait.odometry_scale)
     tele = None
     if out_dir is not None and telemetry:
         from quadnav.runtime.telemetry import Telemetry

@@ -59,6 +59,10 @@ class GaitWalker:
         turns up to 75 deg without a fall, the crawl and rough turns fell in 3 and 2 of them.
     min_turn_deg : float
         Smaller spot turns are skipped (the steering feedback takes up the heading error).
+    odometry_scale : float
+        Calibration factor on the leg-odometry translation (feet slip, so stance kinematics
+        overestimate the distance); measure it on a known track with
+        ``tools/locomotion_reliability.py`` (it prints true / estimated distance).
     leveling : {"always", "rough", "never"}
         When to run the IMU self-levelling loop: ``rough`` only with the rough-terrain gait
         (slopes, stairs). On flat ground its integrator fought the steering feedback across
@@ -69,7 +73,8 @@ class GaitWalker:
                  turn_in_place_deg: float = 15.0, max_heading_change_deg: float = 50.0,
                  min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03,
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
-                 leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0) -> None:
+                 leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
+                 odometry_scale: float = 1.0) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
             raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
         self.robot = robot
@@ -86,6 +91,9 @@ class GaitWalker:
             raise InvalidInput(f"leveling must be 'always', 'rough' or 'never', got {leveling!r}")
         self.leveling = leveling
         self.turn_gait = turn_gait
+        if not (0.2 <= odometry_scale <= 2.0):
+            raise InvalidInput(f"odometry_scale must be in [0.2, 2], got {odometry_scale}")
+        self.odometry_scale = float(odometry_scale)
         self.min_turn_rad = math.radians(min_turn_deg)
         #: (t, contacts (4,)) samples of every executed plan, for the gait timeline
         self.timeline_t: list[np.ndarray] = []
@@ -155,16 +163,16 @@ class GaitWalker:
             return float(s[-1])
         return float(s[np.argmax(bad)])
 
-    @staticmethod
-    def _delta(res: Any) -> tuple[np.ndarray, float, float]:
+    def _delta(self, res: Any) -> tuple[np.ndarray, float, float]:
         od = np.asarray(res.odometry_pose)
         if len(od) == 0:
             return np.zeros(3), 0.0, 0.0
         p0, p1 = od[0], od[-1]
         c, s = math.cos(p0[5]), math.sin(p0[5])
         d = p1[:2] - p0[:2]
-        delta = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], p1[5] - p0[5]])
-        dist = float(np.sum(np.hypot(*np.diff(od[:, :2], axis=0).T))) if len(od) > 1 else 0.0
+        k = self.odometry_scale
+        delta = np.array([k * (c * d[0] + s * d[1]), k * (-s * d[0] + c * d[1]), p1[5] - p0[5]])
+        dist = k * float(np.sum(np.hypot(*np.diff(od[:, :2], axis=0).T))) if len(od) > 1 else 0.0
         rpy = np.asarray(res.imu_rpy)
         tilt = float(np.max(np.hypot(rpy[:, 0], rpy[:, 1]))) if len(rpy) else 0.0
         return delta, dist, tilt
@@ -194,7 +202,12 @@ class GaitWalker:
         # can point anywhere after the planner's escape from the robot's own unseen cell).
         heading = self._aim_heading(path)
         if abs(heading) > self.turn_in_place_rad:
-            tr = self.turn(heading, stop_check=stop_check)
+            # Turning on the spot does not advance toward what the ToF sees: only tilt stops it.
+            def turn_check() -> str:
+                why = stop_check()
+                return "" if why == "tof" else why
+
+            tr = self.turn(heading, stop_check=turn_check)
             total = _pose_compose(total, tr.delta_pose)
             tilt_max = tr.max_tilt_rad
             if tr.stopped:
