@@ -167,6 +167,7 @@ class NavigatorConfig:
     explore_distance_m: float = 3.0
     face_goal_deg: float = 60.0
     stall_cycles: int = 3
+    no_progress_cycles: int = 8
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25
     max_no_path_tries: int = 4

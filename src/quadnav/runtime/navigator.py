@@ -205,6 +205,8 @@ class Navigator:
         self.distance_walked_m = 0.0
         self._no_path_tries = 0
         self._wide_scan = False
+        self._best_goal_distance = self.goal_distance_m() if self.goal is not None else float("inf")
+        self._best_cycle = 0
         self._last_good_depth_s = io.clock.now()
         self._t0 = io.clock.now()
         self._log("state", f"start in {self.state}", pose=self.pose.tolist(),
@@ -358,6 +360,15 @@ class Navigator:
         self._goto(NavState.SCAN, f"cycle {rec.index}")
         frames = self._scan(rec)
         if not frames:
+            near = rec.tof is not None and rec.tof.status == "ok" and \
+                rec.tof.range_m < self.config.camera.min_depth_m
+            if near:
+                # Everything closer than the stereo minimum range: an obstacle, not a dead camera.
+                self._last_good_depth_s = self.io.clock.now()
+                self._recover(rec, PlanStatus.NO_PATH,
+                              f"views blocked by something {rec.tof.range_m:.2f} m ahead (ToF)")
+                self._emit(rec)
+                return rec
             waited = self.io.clock.now() - self._last_good_depth_s
             if waited > nav.sensor_timeout_s:
                 self._stop(NavStatus.SENSOR_FAULT, f"no valid depth for {waited:.1f} s")
@@ -406,6 +417,14 @@ class Navigator:
             self._log("safety", "ToF obstacle closer than the stop distance: stopped, re-scanning",
                       range_m=self.io.tof.read().range_m)
         self._check_done()
+        if self.goal is not None and self.state is not NavState.STOPPED:
+            # Walking about without getting closer (goal unreachable, e.g. a blocked course) is stuck.
+            d = self.goal_distance_m()
+            if d < self._best_goal_distance - 0.2:
+                self._best_goal_distance, self._best_cycle = d, rec.index
+            elif rec.index - self._best_cycle >= nav.no_progress_cycles:
+                self._stop(NavStatus.STUCK, f"no progress toward the goal in {nav.no_progress_cycles} cycles "
+                           f"(closest {self._best_goal_distance:.2f} m)")
         recent = [c.walk.distance_m for c in self.cycles[-nav.stall_cycles:] if c.walk is not None]
         if self.state is not NavState.STOPPED and len(recent) == nav.stall_cycles and sum(recent) < 0.05:
             self._recover(rec, PlanStatus.NO_PATH, f"no progress in {nav.stall_cycles} cycles")

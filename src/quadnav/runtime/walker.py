@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from quadnav.errors import InvalidInput, QuadnavError
-from quadnav.gait.execution import execute_plan
+from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import plan_gait, plan_spot_turn
 from quadnav.runtime.navigator import WalkResult, _pose_compose
 from quadnav.types import BezierPath, HeightMap
@@ -133,6 +133,9 @@ class GaitWalker:
         self.timeline_t.append(np.asarray(res.t))
         self.timeline_contacts.append(np.asarray(res.contacts))
         why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
+        if reason["why"] == "tof":
+            # Stopped mid-cycle (a leg may be in the air): settle into the nominal stance first.
+            stand(self.robot, self.profile, duration_s=0.6, hold_s=0.3)
         return res, why
 
     @staticmethod

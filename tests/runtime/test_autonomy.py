@@ -1,0 +1,92 @@
+"""End-to-end autonomy in MuJoCo: the single-box course and fault injection (slow, run in CI)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from quadnav.config import config_from_dict
+from quadnav.runtime.navigator import NavState
+from quadnav.runtime.simrun import METRIC_KEYS, run_world
+from quadnav.sim.worlds import Goal, load_world, parse_world
+
+pytestmark = pytest.mark.slow
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples" / "worlds"
+
+
+def _corridor(extra_boxes, goal=(3.0, 0.0)):
+    boxes = [
+        {"center": [1.5, -0.9], "size": [4.0, 0.1, 0.4]},
+        {"center": [1.5, 0.9], "size": [4.0, 0.1, 0.4]},
+        *extra_boxes,
+    ]
+    return parse_world({"name": "corridor", "robot": {"start": [0.0, 0.0, 0.0]},
+                        "goal": {"position": list(goal), "tolerance": 0.3}, "box": boxes}, source="<test>")
+
+
+def test_single_box_reaches_goal_and_writes_metrics(tmp_path):
+    res = run_world(load_world(EXAMPLES / "single_box.toml"), seed=0, out_dir=tmp_path, video=False,
+                    max_time_s=400)
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(METRIC_KEYS) <= set(m)
+    assert m["status"] == "reached", m
+    assert m["reached_goal"] and m["goal_distance_m"] <= 0.3
+    assert m["falls"] == 0
+    assert m["cycles"] >= 2 and m["distance_walked_m"] > 2.5
+    assert m["odometry_drift_m"] < 0.5
+    assert m["min_clearance_m"] > 0.15  # body centre kept off the box
+    html = (tmp_path / "report.html").read_text()
+    assert "<canvas" in html and "cycle 0" in html and "http://" not in html
+    assert res.navigator.state is NavState.STOPPED
+    kinds = {e["kind"] for e in res.navigator.events}
+    assert {"state", "walk"} <= kinds
+
+
+def test_camera_dropout_stops_as_sensor_fault(tmp_path):
+    cfg = config_from_dict({"navigator": {"sensor_timeout_s": 1.0}})
+    res = run_world(_corridor([]), seed=1, out_dir=None, video=False, config=cfg, max_time_s=120,
+                    faults={"camera_dropout_after_s": 0.0})
+    assert res.metrics["status"] == "sensor_fault"
+    assert res.metrics["falls"] == 0
+    assert res.metrics["distance_walked_m"] < 0.3  # it never walked blind
+    assert any("all invalid" in e["message"] for e in res.navigator.events)
+
+
+def test_tof_obstacle_stops_and_rescans(tmp_path):
+    # A phantom obstacle 15 cm in front of the sensor from t = 0 on: the robot must not walk into it.
+    cfg = config_from_dict({"navigator": {"max_cycles": 8}})
+    res = run_world(_corridor([]), seed=2, out_dir=None, video=False, config=cfg, max_time_s=200,
+                    faults={"tof_obstacle_after_s": 0.0, "tof_range_m": 0.15})
+    m = res.metrics
+    assert m["status"] in ("stuck", "timeout")
+    assert m["falls"] == 0 and m["collisions"] == 0
+    assert any(e["kind"] == "safety" or "tof" in e["message"] for e in res.navigator.events)
+    # Straight ahead never got closer to where the phantom is than a few centimetres of creeping.
+    assert res.traj_true[:, 0].max() < 0.4
+
+
+def test_blocked_course_ends_stuck(tmp_path):
+    res = run_world(_corridor([{"center": [1.2, 0.0], "size": [0.2, 1.7, 0.4]}]), seed=3, out_dir=None,
+                    video=False, max_time_s=300)
+    m = res.metrics
+    assert m["status"] == "stuck", m
+    assert m["falls"] == 0
+    assert not m["reached_goal"]
+    assert res.traj_true[:, 0].max() < 1.1  # never crossed the barrier at x = 1.1
+
+
+def test_goal_inside_obstacle_ends_stopped(tmp_path):
+    # World files refuse such a goal; a user can still command one (bypass the file validation).
+    w = parse_world({"name": "goal-in-box", "robot": {"start": [0.0, 0.0, 0.0]},
+                     "goal": {"position": [2.0, 0.6], "tolerance": 0.2},
+                     "box": [{"center": [2.0, 0.0], "size": [0.3, 0.3, 0.4]}]}, source="<test>")
+    w = dataclasses.replace(w, goal=Goal(position=(2.0, 0.0), tolerance=0.2))
+    res = run_world(w, seed=4, out_dir=None, video=False, max_time_s=300)
+    m = res.metrics
+    assert m["status"] == "stuck", m
+    assert m["falls"] == 0
+    assert m["goal_distance_m"] > 0.15  # it cannot stand inside the box
+    assert res.navigator.state is NavState.STOPPED
