@@ -1,0 +1,71 @@
+"""``quadnav suite``: the paper's integrated tests plus seeded random worlds, beside the ``plain`` planner."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HELP = "run the example worlds and N random worlds with the enhanced and the plain planner; success table"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--worlds", metavar="DIR", default="examples/worlds", help="folder of world files")
+    p.add_argument("--random", type=int, default=0, metavar="N", help="also N seeded random cluttered worlds")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random worlds and of the runs")
+    p.add_argument("--modes", default="additive,plain", help="planner modes to compare (comma-separated)")
+    p.add_argument("--max-time", type=float, default=500.0, metavar="S", help="simulated-time limit per run")
+    p.add_argument("--json", metavar="OUT", help="write the results as JSON")
+    p.add_argument("--out", metavar="DIR", default="runs/suite", help="per-run reports go here")
+
+
+def _row_ok(m: dict) -> bool:
+    return bool(m["status"] == "reached" and m["reached_goal"] and not m["collisions"] and not m["falls"]) or \
+        (m["status"] == "explored" and not m["collisions"] and not m["falls"])
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+
+    from quadnav.errors import InvalidInput
+    from quadnav.runtime.simrun import run_world
+    from quadnav.sim.worlds import load_world, random_world
+
+    worlds = []
+    folder = Path(args.worlds)
+    if folder.is_dir():
+        worlds += [(p.stem, load_world(p)) for p in sorted(folder.glob("*.toml"))]
+    elif args.random == 0:
+        raise InvalidInput(f"{folder}: no such worlds folder")
+    worlds += [(f"random-{args.seed + i}", random_world(args.seed + i)) for i in range(args.random)]
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    results: list[dict] = []
+    with Progress() as bar:
+        task = bar.add_task("suite", total=len(worlds) * len(modes))
+        for name, world in worlds:
+            for mode in modes:
+                bar.update(task, description=f"{name} [{mode}]")
+                res = run_world(world, seed=args.seed, max_time_s=args.max_time, planner_mode=mode,
+                                out_dir=Path(args.out) / f"{name}-{mode}", video=False)
+                m = dict(res.metrics)
+                m.update(name=name, mode=mode, success=_row_ok(m))
+                results.append(m)
+                bar.advance(task)
+    lines = ["| world | " + " | ".join(f"{m} status | {m} goal dist [m] | {m} coll. | {m} time [s]" for m in modes)
+             + " |", "|---|" + "---|" * (4 * len(modes))]
+    for name, _ in worlds:
+        cells = []
+        for mode in modes:
+            m = next(r for r in results if r["name"] == name and r["mode"] == mode)
+            cells += [("ok " if m["success"] else "FAIL ") + m["status"], f"{m['goal_distance_m']:.2f}",
+                      str(m["collisions"]), f"{m['sim_time_s']:.0f}"]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    summary = {mode: sum(r["success"] for r in results if r["mode"] == mode) / max(1, len(worlds)) for mode in modes}
+    lines.append("")
+    lines.append("success rate: " + ", ".join(f"{m} {v * 100:.0f} %" for m, v in summary.items()))
+    print("\n".join(lines))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({"runs": results, "success_rate": summary, "table": lines},
+                                              indent=2, default=str) + "\n")
+    return 0
