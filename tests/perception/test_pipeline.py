@@ -33,7 +33,8 @@ def footprint(hm, b, grow=0):
 
 @pytest.fixture(scope="module")
 def boxes_result():
-    return perceive(robot_frames(as_boxes(BOX_A, BOX_B)))
+    # The paper's occlusion rule (shadows out to the map's edge), which the tests below check.
+    return perceive(robot_frames(as_boxes(BOX_A, BOX_B)), occlusion="polar")
 
 
 def test_boxes_appear_where_they_are_within_one_cell_and_1cm(boxes_result):
@@ -59,6 +60,15 @@ def test_cells_behind_a_box_are_unknown(boxes_result):
     # the floor between the robot and the box is known, flat and walkable
     front = (xs[:, None] > 0.5) & (xs[:, None] < 0.9) & (np.abs(ys[None, :]) < 0.15)
     assert hm["walkable"][front].all() and np.all(np.abs(hm["elevation"][front]) < 0.005)
+
+
+def test_ray_occlusion_shadows_only_below_the_ray_over_the_box():
+    hm = perceive(robot_frames(as_boxes(BOX_A, BOX_B)), occlusion="ray").heightmap
+    xs, ys = hm.cell_centers()
+    right_behind = (xs[:, None] > 1.45) & (xs[:, None] < 1.6) & (np.abs(ys[None, :]) < 0.08)
+    assert hm["unknown"][right_behind].all()
+    polar = perceive(robot_frames(as_boxes(BOX_A, BOX_B)), occlusion="polar").heightmap
+    assert hm["shadowed"].sum() < polar["shadowed"].sum()  # shorter shadows than the paper's rule
 
 
 def test_flat_floor_is_flat_walkable_and_has_no_walls():

@@ -68,7 +68,7 @@ PERCEIVE_DEFAULTS: dict[str, Any] = {
     "t_min": 1.5,
     "t_max": 10.0,
     "threshold_mode": "sensor_distance",
-    "occlusion": "polar",
+    "occlusion": "ray",
     "occluder_height_m": 0.03,
     "max_step_m": 0.06,
     "tof_fov_deg": 25.0,
@@ -183,7 +183,7 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
              height_range_m: tuple[float, float] = (-0.5, 1.0),
              t_slope: float = 6.0, t_min: float = 1.5, t_max: float = 10.0,
              threshold_mode: Literal["sensor_distance", "paper_index"] = "sensor_distance",
-             occlusion: Literal["polar", "ray", "none"] = "polar", occluder_height_m: float = 0.03,
+             occlusion: Literal["polar", "ray", "none"] = "ray", occluder_height_m: float = 0.03,
              max_step_m: float = 0.06, tof_fov_deg: float = 25.0, stride: int = 1,
              tof: Any = None, roll_rad: float | None = None, pitch_rad: float | None = None,
              center_xy: tuple[float, float] = (0.0, 0.0), max_pan_rad: float = MAX_PAN_RAD,
@@ -212,6 +212,9 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         Voxel grid (see :func:`~quadnav.perception.voxels.voxel_grid`).
     occlusion : {"polar", "ray", "none"}
         Occlusion inference mode (see :func:`~quadnav.perception.occlusion.infer_occlusion`).
+        Default ``"ray"`` (a cell is shadowed only below the ray over its occluder, from the
+        camera height); ``"polar"`` is the paper's literal rule, which shadows everything behind
+        even a low obstacle out to the map's edge and left the navigator without paths.
     occluder_height_m : float
         Cells higher than this cast shadows [m].
     max_step_m : float
