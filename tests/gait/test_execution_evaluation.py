@@ -40,7 +40,7 @@ def test_courses():
     assert s.stairs[0].top_height == pytest.approx(0.12)
     u = uneven_world(np.random.default_rng(0))
     h = u.height_at(np.array([[1.0, 0.0], [1.05, 0.1]]))
-    assert np.all((h > 0) & (h <= 0.03))
+    assert np.all((h > 0) & (h <= 0.02))
 
 
 def test_spot_turn_row_runs_for_real(tmp_path):

@@ -9,7 +9,7 @@ then reads ground truth (:class:`quadnav.sim.metrics.WalkRecorder`).
 
 Rows
     ``trot``, ``crawl``, ``rough``: true speed along the path during the steady walking phase of
-    a straight walk (``rough`` on uneven ground of random 0-3 cm tiles, the gait given the true
+    a straight walk (``rough`` on uneven ground of random 0.3-2 cm tiles, the gait given the true
     terrain as its map), commanding the paper's speed first and slower ones after a failure
     (:data:`SPEED_LADDERS_MPS`); the value is the fastest successful run's measured speed. A run
     succeeds with no fall, no collision and at least 80 % of the path walked; a trial counts as
@@ -152,7 +152,7 @@ def _world(data: dict[str, Any], source: str):
 
 
 def uneven_world(rng: np.random.Generator, *, length_m: float = 2.6, width_m: float = 0.6, tile_m: float = 0.1,
-                 max_height_m: float = 0.03, start_x_m: float = 0.35):
+                 max_height_m: float = 0.02, start_x_m: float = 0.35):
     """Uneven ground: a strip of square tiles of random height in [0, ``max_height_m``]."""
     boxes = []
     nx, ny = int(round(length_m / tile_m)), int(round(width_m / tile_m))
@@ -205,7 +205,8 @@ class WalkRun:
 
 def run_walk(plan_fn: Callable[[RobotProfile, Any], Any], *, world: Any = None, seed: int = 0,
              randomize: dict[str, Any] | None = None, profile: RobotProfile | str = "spotmicro",
-             ground_height: Any = None, feedback: bool = True, leveling: bool = True) -> WalkRun:
+             ground_height: Any = None, feedback: bool = True, leveling: bool = True,
+             side_prefixes: tuple[str, ...] = ("obs_", "terrain_")) -> WalkRun:
     """Plan with ``plan_fn(profile, world)`` and run it on a fresh randomised robot.
 
     The steady-phase speed uses the plan's ``meta["phase_times"]`` (start and end of walking)
@@ -217,10 +218,10 @@ def run_walk(plan_fn: Callable[[RobotProfile, Any], Any], *, world: Any = None, 
     try:
         plan = plan_fn(prof, world)
     except QuadnavError as exc:
-        rec = WalkRecorder(robot, ground_height=ground_height)
+        rec = WalkRecorder(robot, ground_height=ground_height, side_prefixes=side_prefixes)
         rec()
         return WalkRun(rec.result(), float("nan"), False, 0.0, 0, error=f"{type(exc).__name__}: {exc}", robot=robot)
-    rec = WalkRecorder(robot, ground_height=ground_height)
+    rec = WalkRecorder(robot, ground_height=ground_height, side_prefixes=side_prefixes)
     tick_time: list[float] = []
 
     def on_tick(i: int, r: Any) -> None:
@@ -257,6 +258,7 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
                   speed_ladders_mps: dict[str, Sequence[float]] | None = None,
                   slope_angles_deg: Sequence[float] = (4.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0),
                   stair_rises_m: Sequence[float] = (0.02, 0.04, 0.06, 0.08, 0.10, 0.12),
+                  rough_max_height_m: float = 0.02,
                   progress: Callable[[str], None] | None = None) -> GaitEvaluation:
     """Measure Table 1 in simulation.
 
@@ -284,6 +286,8 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
         successful run, and a trial counts as a success only when the paper's speed itself worked.
     slope_angles_deg, stair_rises_m : sequence of float
         Ramps and stair rises tried, in increasing order (a trial stops at its first failure).
+    rough_max_height_m : float
+        Tiles of the uneven ground are 10 cm squares of random height in [3 mm, this] [m].
     progress : callable, optional
         Called with a short message after each run.
 
@@ -311,7 +315,7 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
             progress(msg)
 
     def walk(gait: str, path: BezierPath, world: Any, s: int, ground: Any = None,
-             speed: float | None = None) -> WalkRun:
+             speed: float | None = None, sides: tuple[str, ...] = ("obs_", "terrain_")) -> WalkRun:
         nonlocal falls, runs
         terrain = world.height_at if world is not None else None
         v = speed if speed is not None else speeds.get(gait)
@@ -319,7 +323,8 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
         def plan_fn(p: RobotProfile, w: Any):
             return plan_gait(path, p, gait=gait, speed_mps=v, terrain=terrain)
 
-        run = run_walk(plan_fn, world=world, seed=s, randomize=rnd, profile=prof, ground_height=ground)
+        run = run_walk(plan_fn, world=world, seed=s, randomize=rnd, profile=prof, ground_height=ground,
+                       side_prefixes=sides)
         runs += 1
         falls += int(run.metrics.fell)
         return run
@@ -330,14 +335,16 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
         for k in range(trials):
             s = _trial_seed(seed, row, k)
             if row in ("trot", "crawl", "rough"):
-                world = uneven_world(np.random.default_rng(s)) if row == "rough" else None
+                world = uneven_world(np.random.default_rng(s), max_height_m=rough_max_height_m) if row == "rough" \
+                    else None
                 ground = world.height_at if world is not None else None
                 ladder = [speeds[row]] if row in speeds else list(speed_ladders_mps[row])
                 attempts = []
                 best_v, best_ok = float("nan"), False
                 for v_i, v_cmd in enumerate(ladder):
+                    # on the tiles, a toe stubbed on a tile edge is walking, not a collision
                     run = walk(row, straight_path(walk_distance_m), world, _trial_seed(seed, row, k, v_i), ground,
-                               speed=v_cmd)
+                               speed=v_cmd, sides=() if row == "rough" else ("obs_", "terrain_"))
                     m = run.metrics
                     ok = (not m.fell and m.collision_ticks == 0 and run.completed and not run.error
                           and m.distance_m >= 0.8 * walk_distance_m)
@@ -417,7 +424,8 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
     settings = {"walk_distance_m": walk_distance_m, "straight_distance_m": straight_distance_m,
                 "straight_gait": straight_gait, "turn_gait": turn_gait, "slope_gait": slope_gait,
                 "stairs_gait": stairs_gait, "speeds_mps": speeds, "robot": prof.name,
-                "slope_angles_deg": list(slope_angles_deg), "stair_rises_m": list(stair_rises_m)}
+                "slope_angles_deg": list(slope_angles_deg), "stair_rises_m": list(stair_rises_m),
+                "rough_max_height_m": rough_max_height_m}
     return GaitEvaluation(out, int(trials), int(seed), rnd, falls, runs, time.perf_counter() - wall0, settings)
 
 

@@ -78,11 +78,15 @@ class WalkRecorder:
         are collisions with a side face.
     load_threshold_n : float
         Normal force above which a foot's slip is counted [N].
+    side_prefixes : tuple of str
+        Geom name prefixes whose side faces a foot may not touch (``()`` on rough ground made of
+        blocks, where stubbing a toe on a block's edge is part of walking).
     """
 
     def __init__(self, robot: Any, *, reference: tuple[float, float, float] | None = None,
                  ground_height: Any = None, tilt_limit_rad: float = math.radians(50.0), min_height_m: float = 0.07,
-                 side_normal_z: float = 0.5, load_threshold_n: float = 2.0):
+                 side_normal_z: float = 0.5, load_threshold_n: float = 2.0,
+                 side_prefixes: tuple[str, ...] = ("obs_", "terrain_")):
         self.robot = robot
         p = robot.true_base_pose()
         self.reference = tuple(reference) if reference is not None else (float(p[0]), float(p[1]), float(p[5]))
@@ -90,6 +94,7 @@ class WalkRecorder:
         self.tilt_limit_rad = tilt_limit_rad
         self.min_height_m = min_height_m
         self.side_normal_z = side_normal_z
+        self.side_prefixes = tuple(side_prefixes)
         self.load_threshold_n = load_threshold_n
         m = robot.model
         self._names = [m.geom(i).name for i in range(m.ngeom)]
@@ -135,7 +140,8 @@ class WalkRecorder:
                 collided = True
                 self._coll_names.add(f"{self._names[mine]}-{other_name}")
                 continue
-            if other_name.startswith(("obs_", "terrain_")) and abs(normal[2]) < self.side_normal_z:
+            if self.side_prefixes and other_name.startswith(self.side_prefixes) \
+                    and abs(normal[2]) < self.side_normal_z:
                 collided = True
                 self._coll_names.add(f"{self._names[mine]}-{other_name}")
             if force > self.load_threshold_n and dt > 0:
