@@ -15,6 +15,12 @@ Feedback (``feedback=True``)
       turns/shifts relative to them and the next footholds land on the corrected line.
     * Self-levelling (:class:`~quadnav.gait.leveling.Leveler`) adds a PI roll/pitch offset so
       the IMU attitude follows the planned body attitude.
+    * Time warp: in four-feet support phases the plan is slowed down while the estimated body
+      lags it along the path, so footholds and terrain heights stay consistent with where the
+      robot really is (``ExecutionResult.plan_time`` records the plan time of every tick).
+
+    Foot slip is invisible to leg odometry, so what slips stays uncorrected in position; the
+    IMU heading still sees the rotation it causes.
 
     With ``feedback=False`` the plan's feet and body poses are used as they are (open loop,
     still with the look-ahead; levelling still applies when ``leveling=True``).
