@@ -71,22 +71,31 @@ def test_plan_shapes_and_types():
 
 @pytest.mark.parametrize("gait", ["crawl", "rough"])
 @pytest.mark.parametrize("path", ["straight", "left", "s"])
-def test_static_gaits_keep_three_feet_down_and_com_inside_with_margin(gait, path):
+def test_static_gaits_keep_three_feet_down_and_com_and_zmp_inside_with_margin(gait, path):
     pl = plan(path, gait)
     assert pl.contacts.sum(axis=1).min() >= 3
     margin = pl.meta["params"]["stability_margin_m"]
     # Independent reference: shapely distance from the CoM to the support hull boundary.
     com = pl.body_pose[:, :2] + PROFILE.com_xyz[:2]  # com_xyz is (0, 0, 0) here: body centre
-    worst = np.inf
+    # Zero-moment point of a linear inverted pendulum at the body height (finite differences).
+    dt = float(pl.t[1] - pl.t[0])
+    acc = np.zeros_like(com)
+    acc[1:-1] = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt**2
+    zmp = com - (PROFILE.body_height_m / 9.81) * acc
+    worst_com = worst_zmp = np.inf
     for k in range(0, len(pl.t), 3):
         hull = MultiPoint([tuple(p) for p in pl.feet_world[k, pl.contacts[k], :2]]).convex_hull
-        pt = Point(*com[k])
+        pt, zp = Point(*com[k]), Point(*zmp[k])
         assert hull.contains(pt), f"CoM outside the support polygon at t={pl.t[k]:.2f}"
-        worst = min(worst, hull.exterior.distance(pt))
-    assert worst >= margin - 1e-3
+        assert hull.contains(zp), f"ZMP outside the support polygon at t={pl.t[k]:.2f}"
+        worst_com = min(worst_com, hull.exterior.distance(pt))
+        worst_zmp = min(worst_zmp, hull.exterior.distance(zp))
+    # The margin is the dynamic one (ZMP); the CoM itself keeps at least half of it.
+    assert worst_zmp >= margin - 1e-3
+    assert worst_com >= 0.5 * margin - 1e-3
     # The public helper agrees with shapely.
     ours = support_margin(pl.feet_world[:, :, :2], pl.contacts, com)
-    assert ours.min() >= margin - 1e-3
+    assert ours.min() >= 0.5 * margin - 1e-3
 
 
 def test_support_margin_matches_shapely_on_random_input():
@@ -437,7 +446,8 @@ def test_unreachable_foothold_on_terrain_is_reported():
 def test_summary_and_roundtrip(tmp_path):
     pl = plan("left", "crawl")
     sm = gait_summary(pl, PROFILE)
-    assert sm["min_feet_down"] == 3 and sm["min_support_margin_m"] > 0.015
+    assert sm["min_feet_down"] == 3 and sm["min_support_margin_m"] > 0.01
+    assert sm["min_zmp_margin_m"] > 0.02
     assert sum(sm["steps_per_leg"].values()) == len(pl.footholds)
     assert 0 < sm["mean_speed_mps"] <= 0.08 + 1e-9
     path = save_plan(pl, tmp_path / "g.npz")

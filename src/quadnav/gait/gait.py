@@ -106,6 +106,10 @@ MAX_BODY_PITCH_DEG = 15.0
 SWING_CLEARANCE_M = 0.01
 #: On uneven footholds no leg is stretched more than this beyond the nominal body height [m].
 MAX_EXTRA_EXTENSION_M = 0.02
+#: Static gaits: the body-shift knots keep the centre of mass this far inside each support triangle
+#: (beyond ``stability_margin_m``); the linear-inverted-pendulum smoothing of the shift then keeps the
+#: zero-moment point ``stability_margin_m`` inside and the CoM itself about half of it [m].
+ZMP_EXTRA_INSET_M = 0.012
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1093,7 +1097,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     knots_t = [0.0]
     knots_d = [d0]
     if p.static:
-        inset = p.stability_margin_m + 0.004
+        inset = p.stability_margin_m + ZMP_EXTRA_INSET_M
         by_leg = [[st for st in steps if st.leg == leg] for leg in range(4)]
         lifts = [np.array([st.t_lift for st in b]) for b in by_leg]
         for st in steps:
@@ -1116,6 +1120,13 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     order = np.argsort(kt, kind="stable")
     kt, kd = kt[order], kd[order]
     shift = np.stack([np.interp(t, kt, kd[:, 0]), np.interp(t, kt, kd[:, 1])], -1)
+    if p.static and n > 2:
+        # The knots put the centre of mass inside each support triangle, but a piecewise-linear
+        # shift accelerates the body in jolts (up to ~3.5 m/s^2 in the short four-feet windows),
+        # which moves the zero-moment point up to 6 cm and tipped the robot in MuJoCo. Treat the
+        # knot trajectory as the ZMP to realise and solve the linear inverted pendulum for the CoM.
+        com_z = h + float(np.asarray(getattr(profile, "com_xyz", np.zeros(3)), dtype=np.float64)[2])
+        shift = _lipm_com(com_base + shift, 1.0 / control_hz, math.sqrt(com_z / 9.81)) - com_base
     yaw_off = dyaw0 * np.clip(1.0 - t / max(p.shift_time_s, 0.2), 0.0, 1.0)
     roll = np.zeros(n)
     if initial_state is not None:
@@ -1166,6 +1177,26 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     }
     return PlannedGait(t=t, body_pose=body, feet_world=feet, feet_body=feet_body, contacts=contacts,
                        reference_leg=ref_t, joint_targets=q, gait=gait, footholds=footholds, state=final, meta=meta)
+
+
+def _lipm_com(zmp: np.ndarray, dt: float, tau: float) -> np.ndarray:
+    """Centre-of-mass path (T, 2) whose linear-inverted-pendulum ZMP is ``zmp`` (T, 2).
+
+    Solves ``x - tau^2 x'' = zmp`` (``tau = sqrt(z_com / g)``) by central differences with the
+    CoM at rest at both ends (``x = zmp`` at the first and last sample, where all feet are down).
+    """
+    from scipy.linalg import solve_banded
+
+    n = zmp.shape[0]
+    a = tau * tau / (dt * dt)
+    ab = np.zeros((3, n))
+    ab[0, 1:] = -a
+    ab[1, :] = 1.0 + 2.0 * a
+    ab[2, :-1] = -a
+    ab[1, 0] = ab[1, -1] = 1.0
+    ab[0, 1] = 0.0
+    ab[2, -2] = 0.0
+    return solve_banded((1, 1), ab, np.asarray(zmp, dtype=np.float64))
 
 
 def _interp_rows(t: np.ndarray, a: np.ndarray, tk: float) -> np.ndarray:
@@ -1355,7 +1386,7 @@ def final_state(plan: GaitPlan) -> GaitState:
 
 
 def gait_summary(plan: GaitPlan, profile: Any | None = None) -> dict[str, Any]:
-    """Figures of a plan: duration, steps per leg, mean speed, min support margin, peak joint speed."""
+    """Figures of a plan: duration, steps per leg, mean speed, min support and ZMP margins, peak joint speed."""
     t = plan.t
     steps = np.zeros(4, int)
     if plan.footholds is not None and len(plan.footholds):
@@ -1370,6 +1401,14 @@ def gait_summary(plan: GaitPlan, profile: Any | None = None) -> dict[str, Any]:
     c, s = np.cos(plan.body_pose[:, 5]), np.sin(plan.body_pose[:, 5])
     com = xy + np.stack([c * com_local[0] - s * com_local[1], s * com_local[0] + c * com_local[1]], -1)
     margin = support_margin(plan.feet_world[:, :, :2], plan.contacts, com)
+    # Zero-moment point of the linear inverted pendulum at the body height (what tips a moving robot).
+    h = float(np.mean(plan.body_pose[:, 2] - plan.feet_world[:, :, 2].mean(axis=1))) if len(t) else 0.0
+    acc = np.zeros_like(com)
+    if len(t) > 2:
+        dt = np.diff(t)
+        acc[1:-1] = ((com[2:] - com[1:-1]) / dt[1:, None] - (com[1:-1] - com[:-2]) / dt[:-1, None]) \
+            / (0.5 * (dt[1:] + dt[:-1]))[:, None]
+    zmp_margin = support_margin(plan.feet_world[:, :, :2], plan.contacts, com - max(h, 0.0) / 9.81 * acc)
     qd = np.abs(np.diff(plan.joint_targets, axis=0)) / np.maximum(np.diff(t), 1e-9)[:, None, None] \
         if len(t) > 1 else np.zeros((1, 4, 3))
     walk_t = meta.get("phase_times", (0.0, dur, dur))
@@ -1383,6 +1422,7 @@ def gait_summary(plan: GaitPlan, profile: Any | None = None) -> dict[str, Any]:
         "mean_speed_mps": walked / dur if dur > 0 else 0.0,
         "walking_speed_mps": walked / walk_dur,
         "min_support_margin_m": float(np.min(margin)) if len(margin) else float("nan"),
+        "min_zmp_margin_m": float(np.min(zmp_margin)) if len(zmp_margin) else float("nan"),
         "min_feet_down": int(plan.contacts.sum(axis=1).min()) if len(t) else 0,
         "peak_joint_speed_rad_s": float(qd.max()) if qd.size else 0.0,
         "reference_switches": int(meta.get("reference_switches", 0)),
