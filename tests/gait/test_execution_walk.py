@@ -65,8 +65,6 @@ def test_climbs_a_gentle_ramp():
     assert m.final_pose[2] > r.top_height + 0.15
 
 
-@pytest.mark.xfail(strict=True, reason="10 deg ramp: the feet slip back on the incline and the robot sits down "
-                                       "on its rear thighs (see the Table 1 slope row)")
 def test_climbs_a_ten_degree_ramp():
     world = ramp_world(10.0)
     r = world.ramps[0]

@@ -37,7 +37,7 @@ from quadnav.geometry.transforms import matrix_to_rpy, wrap_angle
 from quadnav.robots import MAX_LATENCY_S, RobotProfile, build_mjcf, load_robot
 from quadnav.types import JointTargets
 
-__all__ = ["SimRobot", "SimImu", "PhysicsParams", "DEFAULT_RANDOMIZATION", "sample_physics"]
+__all__ = ["SimRobot", "BasicImu", "PhysicsParams", "DEFAULT_RANDOMIZATION", "sample_physics"]
 
 #: Table 1 randomisation: friction +-20 %, masses +-10 %, servo strength +-10 %, latency 0-30 ms.
 DEFAULT_RANDOMIZATION: dict[str, Any] = {"friction": 0.2, "mass": 0.1, "servo": 0.1, "latency_s": (0.0, 0.03)}
@@ -100,8 +100,10 @@ def sample_physics(rng: np.random.Generator, randomize: Mapping[str, Any] | None
     )
 
 
-class SimImu:
-    """Onboard IMU of a :class:`SimRobot`: attitude from the IMU site, gyro with bias and noise.
+class BasicImu:
+    """Minimal onboard IMU (fallback when :class:`quadnav.sim.sensors.SimImu` is unavailable).
+
+    Attitude from the IMU site, gyro with bias and noise.
 
     Roll and pitch come from the orientation of the ``imu`` site (an attitude filter on a real
     IMU gives them against gravity); yaw is the heading integrated from the gyro since the last
@@ -167,7 +169,9 @@ class SimRobot:
     profile : RobotProfile
     model, data : mujoco.MjModel, mujoco.MjData
     physics : PhysicsParams
-    imu : SimImu
+    imu : quadnav.sim.sensors.SimImu
+        Onboard IMU (attitude with bias and noise, gyro-integrated heading from the last
+        :meth:`stand`).
     """
 
     def __init__(self, world: Any | None = None, *, robot: str | Path | RobotProfile = "spotmicro", seed: int = 0,
@@ -194,7 +198,7 @@ class SimRobot:
         self.physics = sample_physics(self.rng, randomize, n_bodies=len(self._robot_bodies),
                                       latency_s=self.profile.servo.latency_s)
         self._apply_physics(self.physics)
-        self.imu = SimImu(self, rng=self.rng)
+        self._imu_seed = int(self.rng.integers(2**31))
         self._lo = self.profile.joint_lower.ravel()
         self._hi = self.profile.joint_upper.ravel()
         self._last_cmd = self.profile.stance_q.ravel().copy()
@@ -234,6 +238,16 @@ class SimRobot:
         m.dof_damping[self._vadr] *= s
         m.actuator_delay[self._act] = p.latency_s
         mujoco.mj_setConst(m, self.data)
+
+    def _make_imu(self) -> Any:
+        """The sim helper's IMU model (biases, noise, gyro heading) if present, else :class:`BasicImu`."""
+        try:
+            from quadnav.sim.sensors import SimImu
+        except ImportError:  # pragma: no cover - the sensors module ships with quadnav
+            imu = BasicImu(self, rng=np.random.default_rng(self._imu_seed))
+            imu.zero_yaw()
+            return imu
+        return SimImu(self, self, seed=self._imu_seed)
 
     @property
     def total_mass_kg(self) -> float:
@@ -345,7 +359,8 @@ class SimRobot:
         mujoco.mj_forward(m, d)
         if settle_s > 0:
             self.sleep(settle_s)
-        self.imu.zero_yaw()
+        # a new IMU: heading integration starts now (the reset also reset the clock)
+        self.imu = self._make_imu()
         self.reset_stats()
 
     def reset_stats(self) -> None:
