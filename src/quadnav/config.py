@@ -120,8 +120,7 @@ class PlanningConfig:
     footprint: Literal["circle", "rectangle"] = "circle"
     robot_half_length_m: float = 0.2
     max_refinements: int = 8
-    start_free_radius_m: float = 0.65
-    safety_margin_m: float = 0.08
+    start_free_radius_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -168,6 +167,8 @@ class NavigatorConfig:
     face_goal_deg: float = 60.0
     stall_cycles: int = 3
     no_progress_cycles: int = 8
+    blind_zone_radius_m: float = 0.65
+    safety_margin_m: float = 0.08
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25
     max_no_path_tries: int = 4

@@ -316,14 +316,11 @@ def plan_from_config(heightmap: HeightMap | CostMap, start_xy, goal_xy, cfg, *, 
     robot : RobotProfile, optional
         When given, half its ``walking_width_m`` (the paper's inflation) and half its
         ``walking_length_m`` replace ``cfg.robot_half_width_m`` / ``cfg.robot_half_length_m``
-        (and ``inflation_radius_m`` is raised to at least the half width). ``cfg.safety_margin_m``
-        is added to the half width either way (0 gives the paper's inflation).
+        (and ``inflation_radius_m`` is raised to at least the half width).
     """
     half_width, half_length = cfg.robot_half_width_m, cfg.robot_half_length_m
     if robot is not None:
         half_width, half_length = 0.5 * float(robot.walking_width_m), 0.5 * float(robot.walking_length_m)
-    # Odometry drift and the swing of a turning body: keep this much more from obstacles.
-    half_width += cfg.safety_margin_m
     return plan_path(heightmap, start_xy, goal_xy, explore=goal_xy is None, mode=cfg.mode, heuristic=cfg.heuristic,
                      minkowski_p=cfg.minkowski_p, a=cfg.a, b=cfg.b, c=cfg.c, d=cfg.d,
                      robot_half_width_m=half_width, inflation_radius_m=max(cfg.inflation_radius_m, half_width),

@@ -207,6 +207,7 @@ class Navigator:
         self._wide_scan = False
         self._best_goal_distance = self.goal_distance_m() if self.goal is not None else float("inf")
         self._best_cycle = 0
+        self._goal_blocked_count = 0
         self._last_good_depth_s = io.clock.now()
         self._t0 = io.clock.now()
         self._log("state", f"start in {self.state}", pose=self.pose.tolist(),
@@ -248,6 +249,18 @@ class Navigator:
         if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg):
             return "tilt"
         return ""
+
+    def _goal_blocked(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
+        """True when the map saw cells within the goal tolerance and none of them is walkable.
+
+        (A goal inside a box: its faces are seen and are walls, its top is above the camera.)
+        """
+        if self.goal is None or rec.goal_body is None:
+            return False
+        xs, ys = hm.cell_centers()
+        disc = np.hypot(xs[:, None] - rec.goal_body[0], ys[None, :] - rec.goal_body[1]) <= self.goal_tolerance_m
+        seen = disc & ~np.asarray(hm["unknown"], bool)
+        return bool(seen.sum() >= 3 and not (seen & np.asarray(hm["walkable"], bool)).any())
 
     def _tilt_stop_check(self) -> str:
         return "tilt" if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg) else ""
@@ -310,17 +323,25 @@ class Navigator:
 
         goal_body = None if self.goal is None else _to_body(self.pose, self.goal)
         rec.goal_body = goal_body
+        nav = self.config.navigator
         cfg = self.config.planning
+        # The robot's own footprint and the camera's near-field blind zone are never observed:
+        # free unless the ToF or the map says otherwise. Odometry drift and the swing of a turning
+        # body: keep safety_margin_m more than half the walking width from obstacles.
+        half_width = 0.5 * float(self.robot.walking_width_m) + nav.safety_margin_m
+        cfg = replace(cfg, robot_half_width_m=half_width, robot_half_length_m=0.5 * float(self.robot.walking_length_m),
+                      inflation_radius_m=max(cfg.inflation_radius_m, half_width),
+                      start_free_radius_m=max(cfg.start_free_radius_m, nav.blind_zone_radius_m))
         if goal_body is not None:
             # A goal beyond this scan: head for the best border cell toward it. A goal in the map
             # but unseen or blocked: the reachable free cell closest to it (the next scans decide).
             inside = bool(hm.in_bounds(hm.xy_to_cell(goal_body)))
             cfg = replace(cfg, goal_policy="nearest" if inside else "project")
         t0 = time.perf_counter()
-        pp = plan_from_config(hm, (0.0, 0.0), goal_body, cfg, robot=self.robot)
+        pp = plan_from_config(hm, (0.0, 0.0), goal_body, cfg)
         if pp.result.status is PlanStatus.INVALID_GOAL and cfg.goal_policy == "project":
             # No free border cell is reachable toward the goal: get as close to it as the map allows.
-            pp = plan_from_config(hm, (0.0, 0.0), goal_body, replace(cfg, goal_policy="nearest"), robot=self.robot)
+            pp = plan_from_config(hm, (0.0, 0.0), goal_body, replace(cfg, goal_policy="nearest"))
         rec.plan_ms = (time.perf_counter() - t0) * 1e3
         res = pp.result
         rec.plan_status = str(res.status)
@@ -395,6 +416,16 @@ class Navigator:
             self._recover(rec, pp.result.status, pp.result.message)
             self._emit(rec)
             return rec
+        if self._goal_blocked(hm, rec, pp.result):
+            self._goal_blocked_count += 1
+            if self._goal_blocked_count >= 2:
+                self._stop(NavStatus.STUCK, "the goal lies inside an obstacle (seen in two scans); "
+                           f"closest reachable point {self.goal_distance_m():.2f} m from it (estimate)")
+                self._emit(rec)
+                return rec
+        else:
+            self._goal_blocked_count = 0
+
         self._goto(NavState.WALK, f"path {pp.result.length_m:.2f} m")
         length = pp.bezier.length_m
         to_walk = min(nav.max_walk_m, max(nav.walk_fraction * length, min(length, nav.min_walk_m)))
