@@ -256,8 +256,8 @@ def evaluate_gait(*, trials: int = 5, seed: int = 0, rows: Sequence[str] = ROWS,
                   turn_gait: str = "crawl", slope_gait: str = "rough", stairs_gait: str = "rough",
                   speeds_mps: dict[str, float] | None = None,
                   speed_ladders_mps: dict[str, Sequence[float]] | None = None,
-                  slope_angles_deg: Sequence[float] = (4.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0),
-                  stair_rises_m: Sequence[float] = (0.02, 0.04, 0.06, 0.08, 0.10, 0.12),
+                  slope_angles_deg: Sequence[float] = (4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0),
+                  stair_rises_m: Sequence[float] = (0.02, 0.04, 0.06, 0.08, 0.09, 0.10, 0.12),
                   rough_max_height_m: float = 0.02,
                   progress: Callable[[str], None] | None = None) -> GaitEvaluation:
     """Measure Table 1 in simulation.
