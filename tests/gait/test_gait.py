@@ -98,6 +98,36 @@ def test_static_gaits_keep_three_feet_down_and_com_and_zmp_inside_with_margin(ga
     assert ours.min() >= 0.5 * margin - 1e-3
 
 
+def _lipm_reference(zmp, dt, tau):
+    """Dense-matrix solve of x - tau^2 x'' = zmp (central differences), x = zmp at both ends."""
+    n = len(zmp)
+    a = tau**2 / dt**2
+    A = np.zeros((n, n))
+    A[0, 0] = A[-1, -1] = 1.0
+    for i in range(1, n - 1):
+        A[i, i - 1], A[i, i], A[i, i + 1] = -a, 1 + 2 * a, -a
+    return np.linalg.solve(A, zmp)
+
+
+def test_lipm_com_matches_a_dense_reference_and_realises_the_zmp():
+    from quadnav.gait.gait import _lipm_com
+
+    rng = np.random.default_rng(3)
+    zmp = np.cumsum(rng.normal(0, 0.01, size=(120, 2)), axis=0)
+    dt, tau = 0.02, math.sqrt(0.17 / 9.81)
+    x = _lipm_com(zmp, dt, tau)
+    assert np.allclose(x, _lipm_reference(zmp, dt, tau), atol=1e-12)
+    # its pendulum ZMP is the input, and it starts and ends on it
+    acc = (x[2:] - 2 * x[1:-1] + x[:-2]) / dt**2
+    assert np.allclose(x[1:-1] - tau**2 * acc, zmp[1:-1], atol=1e-12)
+    assert np.allclose(x[[0, -1]], zmp[[0, -1]])
+    # a step of the ZMP: the CoM moves smoothly, before and after it, and stays between the levels
+    step = np.where(np.arange(100) < 50, 0.0, 0.04)[:, None].repeat(2, axis=1)
+    xs = _lipm_com(step, dt, tau)
+    assert 0.0 < xs[45, 0] < 0.02 < xs[55, 0] < 0.04
+    assert np.all(np.diff(xs[:, 0]) >= -1e-15)
+
+
 def test_support_margin_matches_shapely_on_random_input():
     rng = np.random.default_rng(3)
     feet = rng.uniform(-0.2, 0.2, (60, 4, 2))

@@ -29,8 +29,15 @@ The algorithm, as the paper describes it
 What quadnav adds to make it walk
 ---------------------------------
 * Statically stable gaits (``crawl``, ``rough``) move one leg at a time and shift the body so that
-  the centre of mass (``profile.com_xyz``) stays ``stability_margin_m`` inside the support triangle
-  during every swing; the shift is piecewise linear in time between swing start/end knots.
+  the centre of mass (``profile.com_xyz``) stays inside the support triangle during every swing
+  and its *dynamic* projection, the ZMP, ``stability_margin_m`` inside. The swing start/end
+  knots of the shift, linearly interpolated, are the *zero-moment point* to realise: the body's
+  path is the linear inverted pendulum's centre of mass for it (``x - (z/g) x'' = zmp``,
+  :func:`_lipm_com`), so the body accelerates smoothly and the ZMP keeps ``stability_margin_m``
+  inside each support triangle (the knots are set ``ZMP_EXTRA_INSET_M`` further in, which keeps
+  the CoM itself about half the margin inside). A piecewise-linear CoM, as first planned, jolted
+  the body in the short four-feet windows (ZMP up to 6 cm outside) and tipped the simulated robot
+  in about 1 of 6 chained moves.
   The body *path* (``body_pose[:, :2]``) therefore deviates from the curve by the shift;
   trot has no shift and follows the curve exactly.
 * Standing starts: the legs first step in place to the staggered footholds of a steady cycle
