@@ -139,7 +139,7 @@ class GaitConfig:
     body_height_m: float = 0.17
     reach_radius_m: float = 0.06
     self_leveling: bool = True
-    odometry_scale: float = 0.99
+    odometry_scale: float = 0.87
     stability_margin_m: float = 0.02
     shift_time_s: float = 0.25
     accel_mps2: float = 0.5
