@@ -95,6 +95,35 @@ def run_flat(args, prof) -> None:
           f"true / estimated distance {walked / max(est_walked, 1e-9):.3f} (the walker's odometry_scale)")
 
 
+def patch_walker(sim, prof, *, measured_start: bool, terrain_turns: bool, gait: str) -> dict:
+    """Prototype of two walker changes (the walker is the lead's): plans start from the measured
+    posture (:meth:`GaitState.measured`, onboard joint angles + IMU), and spot turns are planned on
+    the height map with the walk gait. Returns the dict whose ``"terrain"`` the caller keeps current."""
+    import quadnav.runtime.walker as wk
+    from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
+
+    cur: dict = {"terrain": None}
+
+    def start(terrain):
+        imu = sim.imu.read()
+        return GaitState.measured(prof, sim.positions(), imu.roll, imu.pitch, terrain=terrain)
+
+    def pg(path, profile, **kw):
+        if measured_start and kw.get("initial_state") is None:
+            kw["initial_state"] = start(kw.get("terrain"))
+        return plan_gait(path, profile, **kw)
+
+    def pst(angle, profile, **kw):
+        if terrain_turns and cur["terrain"] is not None:
+            kw["terrain"], kw["gait"] = cur["terrain"], gait
+        if measured_start and kw.get("initial_state") is None:
+            kw["initial_state"] = start(kw.get("terrain"))
+        return plan_spot_turn(angle, profile, **kw)
+
+    wk.plan_gait, wk.plan_spot_turn = pg, pst
+    return cur
+
+
 def run_terrain(args, prof) -> None:
     from quadnav.sim.worlds import load_world
 
@@ -106,6 +135,8 @@ def run_terrain(args, prof) -> None:
         sim = SimRobot(world, robot=prof, seed=args.seed * 100 + trial,
                        randomize=DEFAULT_RANDOMIZATION if args.randomize else None)
         w = GaitWalker(sim, prof, gait=args.walk_gait, turn_gait=args.turn_gait, leveling=args.leveling)
+        cur = patch_walker(sim, prof, measured_start=args.measured_start, terrain_turns=args.terrain_turns,
+                           gait=args.walk_gait)
         status = "out of moves"
         n_moves = 0
         for _ in range(args.moves):
@@ -118,6 +149,7 @@ def run_terrain(args, prof) -> None:
             moves += 1
             n_moves += 1
             bearing = (math.atan2(d[1], d[0]) - pose[5] + math.pi) % (2 * math.pi) - math.pi
+            cur["terrain"] = BodyFrameTerrain(world, pose)
             if abs(bearing) > math.radians(15.0):
                 r = w.turn(bearing, stop_check=lambda: "")
                 if r.stopped:
@@ -155,6 +187,10 @@ def main() -> None:
     ap.add_argument("--step-m", type=float, default=0.5, help="terrain: walk length per move [m]")
     ap.add_argument("--leveling", default="rough", choices=("always", "rough", "never"),
                     help="the walker's IMU self-levelling setting")
+    ap.add_argument("--measured-start", action="store_true",
+                    help="terrain: plans start from the measured posture (GaitState.measured)")
+    ap.add_argument("--terrain-turns", action="store_true",
+                    help="terrain: spot turns planned on the map with the walk gait")
     ap.add_argument("--randomize", action="store_true", help="Table 1 physics randomisation")
     args = ap.parse_args()
     prof = load_robot("spotmicro")

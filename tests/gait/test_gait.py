@@ -417,6 +417,45 @@ def test_state_far_from_the_path_start_is_rejected():
         plan_gait(STRAIGHT, PROFILE, initial_state=st)
 
 
+def test_measured_state_of_the_nominal_stance_is_the_standing_state():
+    st = GaitState.measured(PROFILE, PROFILE.stance_q, 0.0, 0.0)
+    ref = GaitState.standing_at(PROFILE)
+    assert np.allclose(st.feet_world, ref.feet_world, atol=1e-9)
+    assert np.allclose(st.body_pose, ref.body_pose, atol=1e-9)
+    # a plan from it starts exactly at the measured posture (the executor's ramp-in does not move)
+    pl = plan_gait(STRAIGHT, PROFILE, gait="crawl", initial_state=st, stop_distance_m=0.3)
+    assert np.allclose(pl.joint_targets[0], PROFILE.stance_q, atol=1e-6)
+
+
+def test_measured_state_on_a_slope_starts_the_plan_from_the_real_posture():
+    from quadnav.gait.kinematics import body_ik
+
+    slope = math.radians(12.0)
+
+    def ground(xy):
+        return np.tan(slope) * np.asarray(xy)[:, 0]
+
+    # A robot standing on the slope, pitched 5 deg nose up, with its feet 1.5 cm off nominal.
+    pose = np.array([0.0, 0.0, PROFILE.body_height_m + PROFILE.foot_radius_m, 0.0, -math.radians(5.0), 0.0])
+    feet = np.array(PROFILE.stance_feet, dtype=np.float64)
+    feet[:, 0] += 0.015
+    feet[:, 2] = ground(feet[:, :2]) + PROFILE.foot_radius_m
+    q = body_ik(PROFILE, feet, pose)
+    st = GaitState.measured(PROFILE, q, 0.0, pose[4], terrain=ground)
+    assert np.allclose(st.feet_world, feet, atol=1e-6)
+    assert st.body_pose[2] == pytest.approx(pose[2], abs=1e-6) and st.body_pose[4] == pytest.approx(pose[4])
+    pl = plan_gait(STRAIGHT, PROFILE, gait="rough", terrain=ground, initial_state=st, stop_distance_m=0.3)
+    assert np.allclose(pl.joint_targets[0], q, atol=1e-6)
+    # the feet step in place from where they are to the start-up footholds, on the slope
+    assert np.allclose(pl.feet_world[0], feet, atol=1e-9)
+    fh = pl.footholds
+    assert np.allclose(fh[:, 4], ground(fh[:, 2:4]) + PROFILE.foot_radius_m, atol=5e-3)
+    with pytest.raises(InvalidInput, match="joint angles"):
+        GaitState.measured(PROFILE, np.zeros((3, 3)), 0.0, 0.0)
+    with pytest.raises(InvalidInput, match="roll/pitch"):
+        GaitState.measured(PROFILE, q, float("nan"), 0.0)
+
+
 def test_stop_distance_walks_part_of_the_curve():
     pl = plan_gait(STRAIGHT, PROFILE, gait="trot", stop_distance_m=0.5)
     assert pl.body_pose[-1, 0] == pytest.approx(0.5, abs=1e-6)

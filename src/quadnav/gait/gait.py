@@ -192,6 +192,50 @@ class GaitState:
         z = ground_z + profile.foot_radius_m + h
         return cls(feet, np.array([x, y, z, 0.0, 0.0, yaw]), np.array([x, y, yaw]))
 
+    @classmethod
+    def measured(cls, profile: Any, q: np.ndarray, roll: float, pitch: float, *,
+                 terrain: HeightMap | Any | None = None, ground_z: float = 0.0) -> GaitState:
+        """A standing robot as its onboard signals see it, in its own body frame (x = y = yaw = 0).
+
+        The feet are the forward kinematics of the measured joint angles turned by the IMU roll
+        and pitch; the body height puts them on the terrain (or on flat ground at ``ground_z``).
+        Passing it as ``initial_state`` makes a plan start from the posture the robot really has
+        (the executor's ramp-in then barely moves, and feet off their start-up footholds step in
+        place) instead of from the nominal stance, which on slopes and stairs differs by
+        centimetres and degrees after the previous walk and tipped the robot during the ramp-in.
+
+        Parameters
+        ----------
+        profile : RobotProfile
+        q : ndarray, shape (4, 3)
+            Measured joint angles [rad].
+        roll, pitch : float
+            IMU attitude [rad].
+        terrain : HeightMap or callable, optional
+            Ground height in the body frame (as given to :func:`plan_gait`).
+        ground_z : float
+            Flat ground height without a terrain [m].
+        """
+        from quadnav.gait.kinematics import leg_fk, pose_rotation
+
+        q = np.asarray(q, dtype=np.float64)
+        if q.shape != (4, 3) or not np.all(np.isfinite(q)):
+            raise InvalidInput(f"measured joint angles must be finite with shape (4, 3), got {q.shape}")
+        if not (math.isfinite(roll) and math.isfinite(pitch)):
+            raise InvalidInput(f"IMU roll/pitch must be finite, got {roll}, {pitch}")
+        R = pose_rotation(np.array([0.0, 0.0, 0.0, float(roll), float(pitch), 0.0]))
+        rel = leg_fk(profile, q) @ R.T
+        fr = float(profile.foot_radius_m)
+        ground = np.full(4, float(ground_z))
+        ter = as_terrain(terrain)
+        if ter is not None:
+            g = np.asarray(ter.height(rel[:, :2]), dtype=np.float64)
+            ground = np.where(np.isfinite(g), g, np.nanmean(g) if np.isfinite(g).any() else ground_z)
+        z = float(np.mean(ground + fr - rel[:, 2]))
+        feet = rel + np.array([0.0, 0.0, z])
+        feet[:, 2] = ground + fr  # stance feet rest on the ground the plan will assume
+        return cls(feet, np.array([0.0, 0.0, z, float(roll), float(pitch), 0.0]), np.zeros(3))
+
 
 @dataclass(frozen=True)
 class PlannedGait(GaitPlan):
@@ -1140,6 +1184,8 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         # Blend the previous plan's roll/pitch/z into this one over the first ticks (continuity).
         w = np.clip(1.0 - t / max(p.shift_time_s, 0.2), 0.0, 1.0)
         roll = state.body_pose[3] * w
+        pitch = pitch + (float(state.body_pose[4]) - pitch[0]) * w
+        z = z + (float(state.body_pose[2]) - z[0]) * w
     body = np.empty((n, 6))
     body[:, :2] = gxy + shift
     body[:, 2] = z
