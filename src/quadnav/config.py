@@ -164,7 +164,7 @@ class NavigatorConfig:
     min_walk_m: float = 0.3
     max_walk_m: float = 0.8
     explore_distance_m: float = 3.0
-    face_goal_deg: float = 60.0
+    face_goal_deg: float = 85.0
     stall_cycles: int = 3
     no_progress_cycles: int = 8
     blind_zone_radius_m: float = 0.65

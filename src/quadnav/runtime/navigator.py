@@ -196,7 +196,10 @@ class Navigator:
         self.pose = np.asarray(start_pose, float).reshape(3).copy()
         self.start_pose = self.pose.copy()
         self.telemetry = telemetry
+        # The walls threshold is the robot's own maximum step (paper 4.4.3), not a generic default.
         self._perception = Perception.from_config(self.config.perception)
+        self._perception.settings["max_step_m"] = float(getattr(robot, "max_step_m",
+                                                                self.config.perception.max_step_m))
         warmup()  # compile (or load cached) kernels now, not in the first cycle
         self.state = NavState.SCAN
         self.status = NavStatus.RUNNING

@@ -113,7 +113,8 @@ class GaitWalker:
         ok = hm.in_bounds(cells)
         z = np.asarray(hm["elevation"])[cells[ok, 0], cells[ok, 1]]
         z = z[np.isfinite(z)]
-        if z.size and (np.max(z) - np.min(z)) > self.rough_threshold_m:
+        # Percentiles, not the extremes: cells at a box's foot can carry part of its height.
+        if z.size >= 4 and (np.percentile(z, 95) - np.percentile(z, 5)) > self.rough_threshold_m:
             return "rough"
         return "crawl"
 
