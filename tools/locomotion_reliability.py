@@ -68,6 +68,7 @@ def run_flat(args, prof) -> None:
         sim = SimRobot(None, robot=prof, seed=args.seed * 100 + trial,
                        randomize=DEFAULT_RANDOMIZATION if args.randomize else None)
         w = GaitWalker(sim, prof, gait=args.walk_gait, turn_gait=args.turn_gait, leveling=args.leveling)
+        patch_walker(sim, prof, measured_start=args.measured_start, terrain_turns=False, gait=args.walk_gait)
         for k in range(args.moves):
             moves += 1
             ang = float(rng.uniform(-1.2, 1.2))

@@ -26,16 +26,28 @@ trot: 0.25 m/s, T_sw 0.18 s, reach 5 cm, lift 4 cm
     speed; the simulated servos lag and it still walks. The paper's 0.5 m/s plans with
     ``params_for_speed("trot", 0.5)`` (0.16 s swings, 0.40 m/s average on the S-curve, 10 rad/s).
 crawl: 0.08 m/s, T_sw 0.25 s, reach 6 cm, lift 3.5 cm, margin 2 cm
-    Stride 12.8 cm, cycle 1.6 s, duty 0.84; centre of mass >= 2 cm inside the support triangle;
+    Stride 12.8 cm, cycle 1.6 s, duty 0.84; ZMP >= 2.4 cm and CoM >= 1 cm inside the support triangle;
     peak joint speed 6.7 rad/s; limit 0.086 m/s with these swings. The paper's 0.25 m/s as a
     *statically stable* crawl needs ``swing_time_s=0.1, shift_time_s=0.05`` and 16.8 rad/s at the
     joints (and a 5 cm body shift in 50 ms): not physical for this robot.
+    In the autonomy loop's pattern (``tools/locomotion_reliability.py``: trot spot turn, then a
+    0.3-0.8 m curved crawl, chained; seeds 0-9) 0 falls in 240 moves, 0 in 96 with Table 1's
+    physics randomisation, and 0 in 24 with crawl spot turns; before the body shift was solved as
+    a ZMP trajectory (:func:`quadnav.gait.gait._lipm_com`) 5 falls in 31 moves.
 rough: 0.05 m/s, T_sw 0.4 s, reach 5.5 cm, lift 5 cm (less when stepping up/down a stair)
     Swings clear stair edges (lifting straight up first, up to 20 % of the swing, where an edge
     needs it), footholds moved off edges, body height and pitch (<= 15 deg) following the feet,
     margin 2.5 cm; stride 11.9 cm, cycle 2.4 s, duty 0.83; peak joint speed 5.2 rad/s on flat
     ground, 10 rad/s climbing a 10 cm stair; limit 0.055 m/s. The paper's 0.1 m/s plans with
     ``swing_time_s=0.2, shift_time_s=0.1`` (0.093 m/s on the S-curve) but needs 10 rad/s.
+    Rough walks chained on flat ground: 0 falls in 24 moves (4 in 6 before the ZMP body shift).
+    Chained 0.5 m moves on the true height map (``locomotion_reliability.py --terrain``): the
+    ``stairs.toml`` flight (3 x 9 cm) 7 of 7 trials (3 with randomised physics), the 15 deg
+    ``slope.toml`` ramp only with plans started from the measured posture
+    (:meth:`quadnav.gait.gait.GaitState.measured`), spot turns planned on the map, and <= 0.25 m
+    per plan: 8 of 8 (4 randomised), against 0 of 4 randomised without them (the feet slip back
+    on the incline, ~20 % of the planned advance, so a long plan's footholds drift off the terrain
+    it assumed, and a nominal-stance start or flat spot turn re-postures the robot on the slope).
 """
 
 from __future__ import annotations
