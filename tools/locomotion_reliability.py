@@ -101,6 +101,7 @@ def patch_walker(sim, prof, *, measured_start: bool, terrain_turns: bool, gait: 
     posture (:meth:`GaitState.measured`, onboard joint angles + IMU), and spot turns are planned on
     the height map with the walk gait. Returns the dict whose ``"terrain"`` the caller keeps current."""
     import quadnav.runtime.walker as wk
+    from quadnav.errors import QuadnavError
     from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
 
     cur: dict = {"terrain": None}
@@ -111,7 +112,10 @@ def patch_walker(sim, prof, *, measured_start: bool, terrain_turns: bool, gait: 
 
     def pg(path, profile, **kw):
         if measured_start and kw.get("initial_state") is None:
-            kw["initial_state"] = start(kw.get("terrain"))
+            try:  # a path leaving > 30 deg off the body's heading is rejected: standing start then
+                return plan_gait(path, profile, **kw, initial_state=start(kw.get("terrain")))
+            except QuadnavError:
+                pass
         return plan_gait(path, profile, **kw)
 
     def pst(angle, profile, **kw):

@@ -425,6 +425,21 @@ def test_measured_state_of_the_nominal_stance_is_the_standing_state():
     # a plan from it starts exactly at the measured posture (the executor's ramp-in does not move)
     pl = plan_gait(STRAIGHT, PROFILE, gait="crawl", initial_state=st, stop_distance_m=0.3)
     assert np.allclose(pl.joint_targets[0], PROFILE.stance_q, atol=1e-6)
+    # a path leaving 20 deg to the left: the body turns toward it from where it stands
+    c, s = math.cos(0.35), math.sin(0.35)
+    bent = BezierPath(np.array([[[0.0, 0.0], [0.2 * c, 0.2 * s], [0.4 * c, 0.4 * s]]]))
+    pl = plan_gait(bent, PROFILE, gait="crawl", initial_state=st)
+    assert np.allclose(pl.joint_targets[0], PROFILE.stance_q, atol=1e-6)
+    assert pl.body_pose[0, 5] == pytest.approx(0.0) and pl.body_pose[-1, 5] == pytest.approx(0.35, abs=0.02)
+    # a chained (not standing) state must continue along the path; nor may a standing one turn 40 deg
+    chained = GaitState(st.feet_world, st.body_pose, st.gait_pose, standing=False)
+    pl = plan_gait(bent, PROFILE, gait="crawl", initial_state=chained)
+    assert pl.body_pose[0, 5] == pytest.approx(0.0)
+    c, s = math.cos(0.7), math.sin(0.7)
+    sharp = BezierPath(np.array([[[0.0, 0.0], [0.2 * c, 0.2 * s], [0.4 * c, 0.4 * s]]]))
+    for state in (chained, st):
+        with pytest.raises(InvalidInput, match="away from the robot"):
+            plan_gait(sharp, PROFILE, gait="crawl", initial_state=state)
 
 
 def test_measured_state_on_a_slope_starts_the_plan_from_the_real_posture():

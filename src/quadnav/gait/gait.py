@@ -69,7 +69,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -198,7 +198,8 @@ class GaitState:
         """A standing robot as its onboard signals see it, in its own body frame (x = y = yaw = 0).
 
         The feet are the forward kinematics of the measured joint angles turned by the IMU roll
-        and pitch; the body height puts them on the terrain (or on flat ground at ``ground_z``).
+        and pitch; the body height puts them on the terrain on average (or on flat ground at
+        ``ground_z``).
         Passing it as ``initial_state`` makes a plan start from the posture the robot really has
         (the executor's ramp-in then barely moves, and feet off their start-up footholds step in
         place) instead of from the nominal stance, which on slopes and stairs differs by
@@ -231,9 +232,10 @@ class GaitState:
         if ter is not None:
             g = np.asarray(ter.height(rel[:, :2]), dtype=np.float64)
             ground = np.where(np.isfinite(g), g, np.nanmean(g) if np.isfinite(g).any() else ground_z)
+        # The body height puts the feet on the map on average; each foot keeps its measured height
+        # relative to the others (a map error under one foot must not re-posture the robot).
         z = float(np.mean(ground + fr - rel[:, 2]))
         feet = rel + np.array([0.0, 0.0, z])
-        feet[:, 2] = ground + fr  # stance feet rest on the ground the plan will assume
         return cls(feet, np.array([0.0, 0.0, z, float(roll), float(pitch), 0.0]), np.zeros(3))
 
 
@@ -1045,6 +1047,11 @@ def _check_state(state: GaitState | None, profile: Any, x: float, y: float, yaw:
         raise InvalidInput(f"initial_state must be a GaitState, got {type(state).__name__}")
     dxy = math.hypot(state.gait_pose[0] - x, state.gait_pose[1] - y)
     dyaw = abs((state.gait_pose[2] - yaw + math.pi) % (2 * math.pi) - math.pi)
+    if state.standing and dxy <= 0.10 and dyaw <= math.radians(30):
+        # A standing robot (e.g. GaitState.measured) facing a little off the path's first tangent:
+        # the gait frame starts on the path; the body turns toward it with all feet down (blended
+        # over the first shift window) and the feet step in place to the start-up footholds.
+        return replace(state, gait_pose=np.array([x, y, yaw]))
     if dxy > 0.10 or dyaw > math.radians(30):
         raise InvalidInput(
             f"the path starts {dxy * 100:.1f} cm and {math.degrees(dyaw):.0f} deg away from the robot's gait pose "
