@@ -199,7 +199,7 @@ class GaitState:
 
         The feet are the forward kinematics of the measured joint angles turned by the IMU roll
         and pitch; the body height puts them on the terrain on average (or on flat ground at
-        ``ground_z``).
+        ``ground_z``), and a foot above the terrain (hanging) is put down on it.
         Passing it as ``initial_state`` makes a plan start from the posture the robot really has
         (the executor's ramp-in then barely moves, and feet off their start-up footholds step in
         place) instead of from the nominal stance, which on slopes and stairs differs by
@@ -232,10 +232,12 @@ class GaitState:
         if ter is not None:
             g = np.asarray(ter.height(rel[:, :2]), dtype=np.float64)
             ground = np.where(np.isfinite(g), g, np.nanmean(g) if np.isfinite(g).any() else ground_z)
-        # The body height puts the feet on the map on average; each foot keeps its measured height
-        # relative to the others (a map error under one foot must not re-posture the robot).
+        # The body height puts the feet on the map on average. A foot measured above the map is
+        # hanging (the previous walk lagged its plan): it is put down on the ground; one measured
+        # below it shows a map error there, and the measurement wins.
         z = float(np.mean(ground + fr - rel[:, 2]))
         feet = rel + np.array([0.0, 0.0, z])
+        feet[:, 2] = np.minimum(feet[:, 2], ground + fr)
         return cls(feet, np.array([0.0, 0.0, z, float(roll), float(pitch), 0.0]), np.zeros(3))
 
 
