@@ -15,6 +15,14 @@ chains moves toward the goal exactly as the navigator does (turn to face the goa
 measures the gait, not perception), until the robot is within the goal tolerance, falls, or runs
 out of moves. It prints falls and how many trials reached the goal. ``--randomize`` applies
 Table 1's physics randomisation (friction +-20 %, masses +-10 %, servos +-10 %, latency 0-30 ms).
+
+``--measured-start`` and ``--terrain-turns`` prototype two walker changes (the walker is the
+lead's): every plan starts from the measured posture (``GaitState.measured``: joint angles + IMU)
+instead of the nominal stance, and spot turns are planned on the map with the walk gait.
+
+Measured (after the ZMP body shift, quadnav.gait.gait._lipm_com): flat, seeds 0-9, 0 falls in 240
+moves (0 in 96 with --randomize); stairs.toml 0.5 m moves 20 of 20 trials; slope.toml needs
+--measured-start --terrain-turns --step-m 0.25: 16 of 16 (12 randomised), 0 of 6 without.
 """
 
 from __future__ import annotations
