@@ -139,7 +139,7 @@ class GaitConfig:
     body_height_m: float = 0.17
     reach_radius_m: float = 0.06
     self_leveling: bool = True
-    odometry_scale: float = 0.87
+    odometry_scale: float = 0.99
     stability_margin_m: float = 0.02
     shift_time_s: float = 0.25
     accel_mps2: float = 0.5
@@ -168,7 +168,7 @@ class NavigatorConfig:
     stall_cycles: int = 3
     no_progress_cycles: int = 8
     blind_zone_radius_m: float = 0.65
-    safety_margin_m: float = 0.08
+    safety_margin_m: float = 0.12
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25
     max_no_path_tries: int = 4

@@ -253,6 +253,15 @@ class Navigator:
             return "tilt"
         return ""
 
+    def _at_closest_point(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
+        """True when the planner had to pick another cell than the goal and the robot stands at it."""
+        if self.goal is None or rec.goal_body is None or result.goal_cell is None:
+            return False
+        goal_cell = hm.xy_to_cell(rec.goal_body)
+        gap = float(np.hypot(*(np.asarray(result.goal_cell) - goal_cell))) * hm.resolution
+        there = float(np.hypot(*hm.cell_to_xy(np.asarray(result.goal_cell))))
+        return gap > self.goal_tolerance_m + 0.1 and there < 0.4
+
     def _goal_blocked(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
         """True when the map saw cells within the goal tolerance and none of them is walkable.
 
@@ -419,11 +428,12 @@ class Navigator:
             self._recover(rec, pp.result.status, pp.result.message)
             self._emit(rec)
             return rec
-        if self._goal_blocked(hm, rec, pp.result):
+        if self._goal_blocked(hm, rec, pp.result) or self._at_closest_point(hm, rec, pp.result):
             self._goal_blocked_count += 1
             if self._goal_blocked_count >= 2:
-                self._stop(NavStatus.STUCK, "the goal lies inside an obstacle (seen in two scans); "
-                           f"closest reachable point {self.goal_distance_m():.2f} m from it (estimate)")
+                self._stop(NavStatus.STUCK, "the goal cannot be reached: it lies inside an obstacle or behind "
+                           f"one, and the robot stands at the closest reachable point, {self.goal_distance_m():.2f} m "
+                           "from it (estimate), in two scans")
                 self._emit(rec)
                 return rec
         else:
@@ -436,7 +446,14 @@ class Navigator:
             # Near the goal: walk to it rather than a fraction of the way.
             if np.hypot(*rec.goal_body) <= nav.max_walk_m:
                 to_walk = min(length, nav.max_walk_m)
-        wr = self.io.walker.walk(pp.bezier, distance_m=to_walk, heightmap=hm, stop_check=self._tof_stop_check)
+        try:
+            wr = self.io.walker.walk(pp.bezier, distance_m=to_walk, heightmap=hm, stop_check=self._tof_stop_check)
+        except QuadnavError as exc:
+            # A curve the gait cannot take (cusp, unreachable foothold): stand, re-plan next cycle.
+            self._log("warning", f"gait could not walk this path: {exc}")
+            self._recover(rec, PlanStatus.NO_PATH, f"gait refused the path ({type(exc).__name__})")
+            self._emit(rec)
+            return rec
         rec.walk = wr
         self.pose = _pose_compose(self.pose, wr.delta_pose)
         self.distance_walked_m += wr.distance_m

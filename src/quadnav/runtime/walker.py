@@ -16,7 +16,8 @@ import numpy as np
 
 from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
-from quadnav.gait.gait import plan_gait, plan_spot_turn
+from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
+from quadnav.gait.terrain import as_terrain
 from quadnav.runtime.navigator import WalkResult, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -28,6 +29,18 @@ def _rotate_path(path: BezierPath, angle: float) -> BezierPath:
     c, s = math.cos(angle), math.sin(angle)
     R = np.array([[c, s], [-s, c]])
     return BezierPath(path.control_points @ R.T, frame=path.frame)
+
+
+def _rotated_terrain(hm: HeightMap, angle: float) -> Callable[[np.ndarray], np.ndarray]:
+    """Height lookup in a frame turned by ``angle`` from the map's frame."""
+    lookup = as_terrain(hm)
+    c, s = math.cos(angle), math.sin(angle)
+    R = np.array([[c, -s], [s, c]])
+
+    def height(xy: np.ndarray) -> np.ndarray:
+        return lookup.height(np.asarray(xy, float) @ R.T)
+
+    return height
 
 
 class GaitWalker:
@@ -198,6 +211,9 @@ class GaitWalker:
             raise InvalidInput(f"distance_m must be positive, got {distance_m}")
         # Start the curve exactly at the body origin (the planner starts at a cell centre).
         cp = np.array(path.control_points)
+        # Drop slivers at the start (a cell-centre offset would make a cusp there).
+        while len(cp) > 1 and np.hypot(*(cp[0, 2] - (0.0, 0.0))) < 0.05:
+            cp = cp[1:]
         cp[0, 0] = (0.0, 0.0)
         path = BezierPath(cp, frame=path.frame)
         total = np.zeros(3)
@@ -223,10 +239,27 @@ class GaitWalker:
             return WalkResult(total, dist_total, "", tilt_max, {"gait": "turn"})
         gait = self._choose_gait(path, heightmap, distance_m)
         self.gaits_used.append(gait)
+        terrain = None
+        if gait == "rough" and heightmap is not None:
+            # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
+            terrain = _rotated_terrain(heightmap, total[2]) if abs(total[2]) > 1e-6 else heightmap
+        start = None
         try:
-            plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps,
-                             terrain=heightmap if gait == "rough" else None,
-                             stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+            # Start from the posture the robot really has (measured joints + IMU), not the nominal one.
+            imu = self.robot.imu.read()
+            start = GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch, terrain=terrain)
+        except QuadnavError:
+            start = None
+        try:
+            try:
+                plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps, terrain=terrain,
+                                 initial_state=start, stop_distance_m=min(distance_m, path.length_m),
+                                 end_stance=True)
+            except QuadnavError:
+                if start is None:
+                    raise
+                plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps, terrain=terrain,
+                                 stop_distance_m=min(distance_m, path.length_m), end_stance=True)
         except QuadnavError:
             if gait != "rough" or heightmap is None:
                 raise
