@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 import types
 import typing
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from typing import Any, Literal
 
 import tomli_w
 
+from quadnav._toml import read_toml
 from quadnav.errors import InvalidConfig
 
 __all__ = [
@@ -297,13 +297,7 @@ def load_config(path: str | Path | None = None, *, base: Config | None = None) -
     """
     if path is None:
         return base if base is not None else Config()
-    path = Path(path)
-    if not path.is_file():
-        raise InvalidConfig(f"{path}: config file not found")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidConfig(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, missing="config file not found", error=InvalidConfig)
     return config_from_dict(data, source=str(path), base=base)
 
 

@@ -22,7 +22,6 @@ pan angle of each view::
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ import cv2
 import numpy as np
 import tomli_w
 
+from quadnav._toml import read_toml
 from quadnav.conventions import DEPTH_PNG_SCALE
 from quadnav.errors import InvalidInput
 from quadnav.geometry.transforms import CameraMount
@@ -104,12 +104,7 @@ _MOUNT_KEYS = {"pan_axis_xyz", "camera_offset_xyz", "pitch_deg", "pan_limit_deg"
 def read_camera_file(path: str | Path) -> CameraFile:
     """Parse a ``camera.toml`` (see module docstring); unknown keys are rejected."""
     path = Path(path)
-    if not path.is_file():
-        raise InvalidInput(f"{path}: no such camera file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidInput(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, missing="no such camera file", error=InvalidInput)
     unknown = set(data) - {"intrinsics", "mount", "view"}
     if unknown:
         raise InvalidInput(f"{path}: unknown key {sorted(unknown)[0]!r}")

@@ -34,13 +34,13 @@ On disk (TOML, degrees at the user-facing edge), either at the top level or unde
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from quadnav._toml import read_toml
 from quadnav.conventions import JOINT_NAMES, LEG_NAMES
 from quadnav.errors import InvalidConfig, InvalidInput
 
@@ -275,11 +275,5 @@ def _channel_to_dict(c: ServoChannel) -> dict[str, Any]:
 
 def load_servo_calibration(path: str | Path) -> ServoCalibration:
     """Read a servo calibration TOML file (see the module docstring for the layout)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InvalidConfig(f"{path}: servo calibration file not found")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidConfig(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, missing="servo calibration file not found", error=InvalidConfig)
     return ServoCalibration.from_dict(data, source=str(path))

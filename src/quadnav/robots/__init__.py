@@ -25,13 +25,13 @@ Geometry conventions (see :mod:`quadnav.conventions`)
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from quadnav._toml import read_toml
 from quadnav.conventions import JOINT_NAMES, LEG_END, LEG_NAMES, LEG_SIDE
 from quadnav.errors import InvalidConfig
 from quadnav.geometry.transforms import CameraMount, make_transform, rot_y, rot_z
@@ -383,13 +383,8 @@ def load_robot(name_or_path: str | Path = "spotmicro") -> RobotProfile:
             f"unknown robot {str(name_or_path)!r}: not a folder with robot.toml nor a built-in profile "
             f"({', '.join(available_robots())})"
         )
-    if not path.is_file():
-        raise InvalidConfig(f"{path}: robot.toml not found")
     src = str(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidConfig(f"{src}: not valid TOML ({exc})") from None
+    data = read_toml(path, missing="robot.toml not found", error=InvalidConfig)
     _check(data, _SCHEMA, src)
     return _profile_from_dict(data, src, path.parent)
 

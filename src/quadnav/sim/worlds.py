@@ -18,7 +18,6 @@ geom group :data:`TERRAIN_GROUP`, so a ray cast selecting only that group never 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from quadnav._toml import read_toml
 from quadnav.errors import InvalidWorld
 
 __all__ = [
@@ -654,13 +654,7 @@ def load_world(path: str | Path) -> World:
     InvalidWorld
         If the file is missing, not TOML, or not a valid world; the message names the file.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InvalidWorld(f"{path}: no such world file")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidWorld(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, missing="no such world file", error=InvalidWorld)
     return parse_world(data, source=str(path))
 
 
