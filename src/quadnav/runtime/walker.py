@@ -72,6 +72,8 @@ class GaitWalker:
         turns up to 75 deg without a fall, the crawl and rough turns fell in 3 and 2 of them.
     min_turn_deg : float
         Smaller spot turns are skipped (the steering feedback takes up the heading error).
+    rough_step_m : float
+        Longest walk per plan with the rough gait [m].
     odometry_scale : float
         Calibration factor on the leg-odometry translation (feet slip, so stance kinematics
         overestimate the distance); measure it on a known track with
@@ -87,7 +89,7 @@ class GaitWalker:
                  min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03,
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
                  leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
-                 odometry_scale: float = 1.0) -> None:
+                 odometry_scale: float = 1.0, rough_step_m: float = 0.3) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
             raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
         self.robot = robot
@@ -107,6 +109,7 @@ class GaitWalker:
         if not (0.2 <= odometry_scale <= 2.0):
             raise InvalidInput(f"odometry_scale must be in [0.2, 2], got {odometry_scale}")
         self.odometry_scale = float(odometry_scale)
+        self.rough_step_m = float(rough_step_m)
         self.min_turn_rad = math.radians(min_turn_deg)
         #: (t, contacts (4,)) samples of every executed plan, for the gait timeline
         self.timeline_t: list[np.ndarray] = []
@@ -121,7 +124,7 @@ class GaitWalker:
             return "crawl"
         pts = path.sample(24)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-        pts = pts[s <= distance_m + 0.3]
+        pts = pts[s <= distance_m + 0.5]  # look past the walk: do not step onto a ramp in the crawl
         cells = hm.xy_to_cell(pts)
         ok = hm.in_bounds(cells)
         z = np.asarray(hm["elevation"])[cells[ok, 0], cells[ok, 1]]
@@ -239,6 +242,10 @@ class GaitWalker:
             return WalkResult(total, dist_total, "", tilt_max, {"gait": "turn"})
         gait = self._choose_gait(path, heightmap, distance_m)
         self.gaits_used.append(gait)
+        if gait == "rough":
+            # Feet slip back on inclines; short rough moves re-plan from the measured posture
+            # before the plan's footholds drift off the terrain (0.25 m: 16/16 slope climbs).
+            distance_m = min(distance_m, self.rough_step_m)
         terrain = None
         if gait == "rough" and heightmap is not None:
             # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
