@@ -198,8 +198,9 @@ class Navigator:
         self.telemetry = telemetry
         # The walls threshold is the robot's own maximum step (paper 4.4.3), not a generic default.
         self._perception = Perception.from_config(self.config.perception)
+        # plus a measurement allowance: an 8 cm riser measures 8 +- 0.5 cm.
         self._perception.settings["max_step_m"] = float(getattr(robot, "max_step_m",
-                                                                self.config.perception.max_step_m))
+                                                                self.config.perception.max_step_m)) + 0.015
         warmup()  # compile (or load cached) kernels now, not in the first cycle
         self.state = NavState.SCAN
         self.status = NavStatus.RUNNING

@@ -198,12 +198,40 @@ class GaitWalker:
         return delta, dist, tilt
 
     # -------------------------------------------------------------------------------------------
-    def turn(self, angle_rad: float, *, stop_check: Callable[[], str]) -> WalkResult:
-        """Spot turn by ``angle_rad`` (positive = left)."""
+    def _uneven_here(self, hm: HeightMap | None, radius_m: float = 0.35) -> bool:
+        """True when the map under and around the robot varies by more than the rough threshold."""
+        if hm is None or "elevation" not in hm:
+            return False
+        xs, ys = hm.cell_centers()
+        near = np.hypot(xs[:, None], ys[None, :]) <= radius_m
+        z = np.asarray(hm["elevation"])[near]
+        z = z[np.isfinite(z)]
+        return bool(z.size >= 4 and np.percentile(z, 95) - np.percentile(z, 5) > self.rough_threshold_m)
+
+    def turn(self, angle_rad: float, *, stop_check: Callable[[], str],
+             heightmap: HeightMap | None = None) -> WalkResult:
+        """Spot turn by ``angle_rad`` (positive = left); on uneven ground with the rough gait on the map."""
         if abs(angle_rad) < self.min_turn_rad:
             return WalkResult(np.zeros(3), 0.0)
-        plan = plan_spot_turn(float(angle_rad), self.profile, gait=self.turn_gait)
-        res, why = self._run(plan, stop_check, self.turn_gait)
+        gait = self.turn_gait
+        kwargs: dict[str, Any] = {}
+        if self._uneven_here(heightmap):
+            # On a slope or a stair a flat trot turn tips the robot: turn slowly on the terrain,
+            # from the measured posture.
+            gait = "rough"
+            imu = self.robot.imu.read()
+            kwargs["terrain"] = heightmap
+            try:
+                kwargs["initial_state"] = GaitState.measured(self.profile, self.robot.positions(), imu.roll,
+                                                             imu.pitch, terrain=heightmap)
+            except QuadnavError:
+                pass
+        try:
+            plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait, **kwargs)
+        except QuadnavError:
+            gait = self.turn_gait
+            plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait)
+        res, why = self._run(plan, stop_check, gait)
         delta, dist, tilt = self._delta(res)
         return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
 
@@ -230,7 +258,7 @@ class GaitWalker:
                 why = stop_check()
                 return "" if why == "tof" else why
 
-            tr = self.turn(heading, stop_check=turn_check)
+            tr = self.turn(heading, stop_check=turn_check, heightmap=heightmap)
             total = _pose_compose(total, tr.delta_pose)
             tilt_max = tr.max_tilt_rad
             if tr.stopped:
