@@ -39,7 +39,7 @@ from quadnav.errors import DeviceError, InvalidInput, QuadnavError
 from quadnav.geometry import make_transform, rot_y
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
-__all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator"]
+__all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans"]
 
 
 class NavState(enum.StrEnum):
@@ -160,6 +160,57 @@ def _to_body(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
 
 
+def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray, HeightMap]]) -> HeightMap:
+    """Fill cells this scan could not see with what recent scans saw there.
+
+    The paper's map is rebuilt from scratch each scan, so an obstacle closer than the stereo
+    minimum range (0.35 m) vanishes from it; recalling recent scans through the odometry keeps
+    it, and keeps dead ends known. Only a few recent scans are kept, so drift stays small.
+
+    Parameters
+    ----------
+    hm : HeightMap
+        This scan's map, in the body frame at ``pose``.
+    pose : ndarray, shape (3,)
+        Robot pose estimate (x, y [m], yaw [rad]) in the odom frame.
+    memory : list of (pose, HeightMap)
+        Earlier scans with the poses they were taken from.
+
+    Returns
+    -------
+    HeightMap
+        ``walls``, ``walkable`` and ``unknown`` updated where this scan was unknown, plus a
+        ``recalled`` layer (bool) marking the filled cells.
+    """
+    if not memory:
+        return hm
+    unknown = np.asarray(hm["unknown"], bool)
+    xs, ys = hm.cell_centers()
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    c0, s0 = math.cos(pose[2]), math.sin(pose[2])
+    ox, oy = pose[0] + c0 * X - s0 * Y, pose[1] + s0 * X + c0 * Y  # odom frame
+    walls = np.zeros(hm.shape, bool)
+    free = np.zeros(hm.shape, bool)
+    for p_old, old in memory:
+        c, s = math.cos(p_old[2]), math.sin(p_old[2])
+        dx, dy = ox - p_old[0], oy - p_old[1]
+        cells = old.xy_to_cell(np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1))
+        ok = old.in_bounds(cells) & unknown
+        i, j = cells[..., 0][ok], cells[..., 1][ok]
+        seen = ~np.asarray(old["unknown"], bool)[i, j]
+        walls[ok] |= np.asarray(old["walls"], bool)[i, j] & seen
+        free[ok] |= np.asarray(old["walkable"], bool)[i, j] & seen
+    free &= ~walls
+    recalled = walls | free
+    if not recalled.any():
+        return hm
+    out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | walls,
+                         walkable=np.asarray(hm["walkable"], bool) | free,
+                         unknown=unknown & ~recalled, recalled=recalled)
+    out.meta["recalled_cells"] = int(recalled.sum())
+    return out
+
+
 class Navigator:
     """Drive one robot from scan to goal (or through exploration), cycle by cycle.
 
@@ -212,6 +263,7 @@ class Navigator:
         self._best_goal_distance = self.goal_distance_m() if self.goal is not None else float("inf")
         self._best_cycle = 0
         self._goal_blocked_count = 0
+        self._memory: list[tuple[np.ndarray, HeightMap]] = []
         self._last_good_depth_s = io.clock.now()
         self._t0 = io.clock.now()
         self._log("state", f"start in {self.state}", pose=self.pose.tolist(),
@@ -253,6 +305,14 @@ class Navigator:
         if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg):
             return "tilt"
         return ""
+
+    def _remember(self, hm: HeightMap) -> None:
+        """Keep this scan's walls and walkable cells with the pose they were seen from."""
+        self._memory.append((self.pose.copy(), hm))
+        del self._memory[:-self.config.navigator.memory_scans]
+
+    def _recall(self, hm: HeightMap) -> HeightMap:
+        return recall_scans(hm, self.pose, self._memory)
 
     def _at_closest_point(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
         """True when the planner had to pick another cell than the goal and the robot stands at it."""
@@ -416,6 +476,11 @@ class Navigator:
         self._goto(NavState.PERCEIVE, f"{len(frames)} views")
         hm = self._perceive(frames, rec)
         rec.heightmap = hm
+
+        if nav.memory_scans > 0:
+            hm = self._recall(hm)
+            rec.heightmap = hm
+            self._remember(hm)
 
         self._goto(NavState.PLAN, "height map ready")
         pp = self._plan(hm, rec)
