@@ -168,7 +168,7 @@ class NavigatorConfig:
     stall_cycles: int = 3
     no_progress_cycles: int = 8
     blind_zone_radius_m: float = 0.65
-    memory_scans: int = 3
+    memory_scans: int = 0
     safety_margin_m: float = 0.12
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25
