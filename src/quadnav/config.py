@@ -169,6 +169,7 @@ class NavigatorConfig:
     no_progress_cycles: int = 8
     blind_zone_radius_m: float = 0.65
     memory_scans: int = 0
+    gyro_calibration_s: float = 3.0
     safety_margin_m: float = 0.12
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25

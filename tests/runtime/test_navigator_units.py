@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -52,3 +53,49 @@ def test_recall_follows_rotation():
     xs, ys = out.cell_centers()
     i, j = np.argwhere(out["walls"])[0]
     assert abs(xs[i]) < 0.06 and abs(ys[j] + 0.525) < 0.06
+
+
+class _Clock:
+    def __init__(self):
+        self.t = 0.0
+
+    def now(self):
+        return self.t
+
+    def sleep(self, dt):
+        self.t += dt
+
+
+class _Imu:
+    def __init__(self, clock, bias):
+        self.clock, self.bias = clock, bias
+
+    def read(self):
+        from quadnav.drivers.base import ImuReading
+
+        return ImuReading(0.0, 0.0, self.bias * self.clock.t, self.bias, np.zeros(3), self.clock.t)
+
+
+class _Walker:
+    def __init__(self, clock):
+        self.clock = clock
+
+    def stand(self, duration_s):
+        self.clock.sleep(duration_s)
+
+
+def test_gyro_bias_is_calibrated_standing_and_removed_from_headings():
+    from quadnav.runtime.navigator import Navigator, RobotIO
+    from quadnav.robots import load_robot
+
+    clock = _Clock()
+    bias = math.radians(0.12)
+    io = RobotIO(camera=None, pan=None, tof=None, imu=_Imu(clock, bias), clock=clock, walker=_Walker(clock))
+    nav = Navigator(io, load_robot("spotmicro"), goal_xy=(3.0, 0.0))
+    est = nav.calibrate_gyro(3.0)
+    assert est == pytest.approx(bias, rel=1e-6)
+    t0 = clock.now()
+    clock.sleep(10.0)  # a 10 s walk whose IMU heading change is pure bias
+    corrected = nav._debias(np.array([0.5, 0.0, bias * 10.0]), t0)
+    assert corrected[2] == pytest.approx(0.0, abs=1e-9)
+    assert any(e["kind"] == "calibrate" for e in nav.events)

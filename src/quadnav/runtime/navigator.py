@@ -264,6 +264,7 @@ class Navigator:
         self._best_cycle = 0
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
+        self._gyro_bias_samples: list[float] = []
         self._last_good_depth_s = io.clock.now()
         self._t0 = io.clock.now()
         self._log("state", f"start in {self.state}", pose=self.pose.tolist(),
@@ -350,6 +351,33 @@ class Navigator:
         return tuple(self.config.perception.pan_angles_deg)
 
     # ------------------------------------------------------------------ stages
+    def calibrate_gyro(self, duration_s: float) -> float:
+        """Stand still for ``duration_s`` and take the IMU heading's change as the gyro bias [rad/s].
+
+        A hobby gyro's residual bias (~0.1 deg/s) integrates to 10-20 deg over a run, metres of
+        drift at the goal; standing at start-up is the one moment the true yaw rate is known to be 0.
+        (Short windows during scans were tried: the settling body made them too noisy.)
+        """
+        if duration_s <= 0:
+            return 0.0
+        y0, t0 = self.io.imu.read().yaw, self.io.clock.now()
+        self.io.walker.stand(duration_s)
+        y1, t1 = self.io.imu.read().yaw, self.io.clock.now()
+        dyaw = (y1 - y0 + math.pi) % (2 * math.pi) - math.pi
+        bias = dyaw / max(t1 - t0, 1e-9)
+        self._gyro_bias_samples = [bias]
+        self._log("calibrate", f"gyro bias {math.degrees(bias):+.3f} deg/s from {t1 - t0:.1f} s standing")
+        return bias
+
+    def _debias(self, delta: np.ndarray, t_start: float) -> np.ndarray:
+        """A walker's displacement with the estimated gyro bias taken out of its heading change."""
+        if not self._gyro_bias_samples:
+            return delta
+        bias = float(np.median(self._gyro_bias_samples))
+        out = np.array(delta, float)
+        out[2] -= bias * (self.io.clock.now() - t_start)
+        return out
+
     def _scan(self, rec: CycleRecord) -> list[DepthFrame]:
         clock, pan = self.io.clock, self.io.pan
         frames: list[DepthFrame] = []
@@ -443,9 +471,10 @@ class Navigator:
             bearing = math.atan2(g[1], g[0])
             if abs(bearing) > math.radians(nav.face_goal_deg):
                 self._log("turn", f"turning {math.degrees(bearing):+.0f} deg to face the goal")
+                t_move = self.io.clock.now()
                 wr = self.io.walker.turn(float(np.clip(bearing, -math.pi / 2, math.pi / 2)),
                                          stop_check=self._tilt_stop_check)
-                self.pose = _pose_compose(self.pose, wr.delta_pose)
+                self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_move))
                 if wr.stopped == "tilt" or not self._tilt_ok():
                     if self.state is not NavState.STOPPED:
                         self._stop(NavStatus.FELL, "tilt while turning")
@@ -513,6 +542,7 @@ class Navigator:
             if np.hypot(*rec.goal_body) <= nav.max_walk_m:
                 to_walk = min(length, nav.max_walk_m)
         try:
+            t_move = self.io.clock.now()
             wr = self.io.walker.walk(pp.bezier, distance_m=to_walk, heightmap=hm, stop_check=self._tof_stop_check)
         except QuadnavError as exc:
             # A curve the gait cannot take (cusp, unreachable foothold): stand, re-plan next cycle.
@@ -521,7 +551,7 @@ class Navigator:
             self._emit(rec)
             return rec
         rec.walk = wr
-        self.pose = _pose_compose(self.pose, wr.delta_pose)
+        self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_move))
         self.distance_walked_m += wr.distance_m
         if np.hypot(*wr.delta_pose[:2]) >= 0.05:
             self._no_path_tries = 0  # real progress ends a recovery episode
@@ -572,8 +602,9 @@ class Navigator:
             return
         angle = self._unexplored_bearing(rec.heightmap)
         self._log("recover", f"turning {math.degrees(angle):+.0f} deg toward unexplored space")
+        t_move = self.io.clock.now()
         wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)
-        self.pose = _pose_compose(self.pose, wr.delta_pose)
+        self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_move))
         if wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
             self._stop(NavStatus.FELL, "tilt while turning")
 
@@ -602,6 +633,8 @@ class Navigator:
     def run(self, *, max_time_s: float = 600.0, on_cycle: Callable[[CycleRecord], None] | None = None) -> NavStatus:
         """Cycle until a terminal status, ``max_cycles`` or ``max_time_s`` of robot time."""
         nav = self.config.navigator
+        if nav.gyro_calibration_s > 0 and not self._gyro_bias_samples:
+            self.calibrate_gyro(nav.gyro_calibration_s)
         while self.state is not NavState.STOPPED:
             if self.io.clock.now() - self._t0 > max_time_s:
                 self._stop(NavStatus.TIMEOUT, f"{max_time_s:.0f} s elapsed")
