@@ -85,8 +85,8 @@ class _Walker:
 
 
 def test_gyro_bias_is_calibrated_standing_and_removed_from_headings():
-    from quadnav.runtime.navigator import Navigator, RobotIO
     from quadnav.robots import load_robot
+    from quadnav.runtime.navigator import Navigator, RobotIO
 
     clock = _Clock()
     bias = math.radians(0.12)
