@@ -108,6 +108,7 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
         Fault injection for tests: ``{"camera_dropout_after_s": t}`` (all depth invalid after t),
         ``{"tof_obstacle_after_s": t, "tof_range_m": r}`` (a phantom ToF obstacle).
     """
+    from quadnav.gait.leveling import Leveler
     from quadnav.robots import load_robot
     from quadnav.runtime.walker import GaitWalker
     from quadnav.sim.metrics import WalkRecorder
@@ -160,7 +161,13 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
             renderer.update_scene(robot.data, camera=cam_track)
             frames.append(_jpeg(renderer.render()))
 
-    walker = GaitWalker(sim, profile, gait=gait, tick_hook=hook, odometry_scale=cfg.gait.odometry_scale)
+    g = cfg.gait
+    execution = {"feedback": g.feedback, "k_lateral": g.k_lateral, "k_yaw": g.k_yaw,
+                 "max_correction_rate_mps": g.max_correction_rate_mps,
+                 "max_correction_rate_radps": g.max_correction_rate_radps, "servo_lag_s": g.servo_lag_s,
+                 "time_warp": g.time_warp, "leveler": Leveler(kp=g.leveling_kp, ki=g.leveling_ki)}
+    walker = GaitWalker(sim, profile, gait=gait, tick_hook=hook, odometry_scale=g.odometry_scale,
+                        execution=execution)
     tele = None
     if out_dir is not None and telemetry:
         from quadnav.runtime.telemetry import Telemetry

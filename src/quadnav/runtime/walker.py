@@ -72,6 +72,9 @@ class GaitWalker:
         turns up to 75 deg without a fall, the crawl and rough turns fell in 3 and 2 of them.
     min_turn_deg : float
         Smaller spot turns are skipped (the steering feedback takes up the heading error).
+    execution : dict, optional
+        Keyword arguments for :func:`~quadnav.gait.execution.execute_plan` (feedback gains,
+        servo lag, time warp, ``leveler``), e.g. from the ``[gait]`` config section.
     rough_step_m : float
         Longest walk per plan with the rough gait [m].
     odometry_scale : float
@@ -89,7 +92,8 @@ class GaitWalker:
                  min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03,
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
                  leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
-                 odometry_scale: float = 1.0, rough_step_m: float = 0.3) -> None:
+                 odometry_scale: float = 1.0, rough_step_m: float = 0.3,
+                 execution: dict[str, Any] | None = None) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
             raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
         self.robot = robot
@@ -110,6 +114,7 @@ class GaitWalker:
             raise InvalidInput(f"odometry_scale must be in [0.2, 2], got {odometry_scale}")
         self.odometry_scale = float(odometry_scale)
         self.rough_step_m = float(rough_step_m)
+        self.execution = dict(execution or {})
         self.min_turn_rad = math.radians(min_turn_deg)
         #: (t, contacts (4,)) samples of every executed plan, for the gait timeline
         self.timeline_t: list[np.ndarray] = []
@@ -146,7 +151,7 @@ class GaitWalker:
             return bool(reason["why"])
 
         level = self.leveling == "always" or (self.leveling == "rough" and gait == "rough")
-        res = execute_plan(self.robot, plan, self.profile, on_tick=on_tick, leveling=level)
+        res = execute_plan(self.robot, plan, self.profile, on_tick=on_tick, leveling=level, **self.execution)
         self.timeline_t.append(np.asarray(res.t))
         self.timeline_contacts.append(np.asarray(res.contacts))
         why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
