@@ -170,6 +170,7 @@ class NavigatorConfig:
     blind_zone_radius_m: float = 0.65
     memory_scans: int = 0
     gyro_calibration_s: float = 3.0
+    heading_source: Literal["imu", "walker"] = "imu"
     safety_margin_m: float = 0.12
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25

@@ -265,6 +265,8 @@ class Navigator:
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
         self._gyro_bias_samples: list[float] = []
+        # (IMU yaw, time, heading estimate) at the moment the heading is anchored
+        self._yaw_ref: tuple[float, float, float] | None = (io.imu.read().yaw, io.clock.now(), float(self.pose[2]))
         self._last_good_depth_s = io.clock.now()
         self._t0 = io.clock.now()
         self._log("state", f"start in {self.state}", pose=self.pose.tolist(),
@@ -366,8 +368,26 @@ class Navigator:
         dyaw = (y1 - y0 + math.pi) % (2 * math.pi) - math.pi
         bias = dyaw / max(t1 - t0, 1e-9)
         self._gyro_bias_samples = [bias]
+        self._yaw_ref = (y1, t1, float(self.pose[2]))
         self._log("calibrate", f"gyro bias {math.degrees(bias):+.3f} deg/s from {t1 - t0:.1f} s standing")
         return bias
+
+    def _integrate(self, wr: WalkResult, t_start: float) -> None:
+        """Dead reckoning: compose a walker's displacement; the heading is then read from the IMU.
+
+        A walker measures its heading change between its first and last control tick, so the
+        body's rotation while it settles and while the pan servo sweeps is lost (1-3 deg per run
+        here); the IMU's integrated yaw sees it. The translation stays the walker's leg odometry.
+        """
+        self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_start))
+        if self.config.navigator.heading_source == "imu" and self._yaw_ref is not None:
+            self.pose[2] = self._imu_heading()
+
+    def _imu_heading(self) -> float:
+        yaw0, t0, heading0 = self._yaw_ref
+        bias = float(np.median(self._gyro_bias_samples)) if self._gyro_bias_samples else 0.0
+        rel = self.io.imu.read().yaw - yaw0 - bias * (self.io.clock.now() - t0)
+        return float((heading0 + rel + math.pi) % (2 * math.pi) - math.pi)
 
     def _debias(self, delta: np.ndarray, t_start: float) -> np.ndarray:
         """A walker's displacement with the estimated gyro bias taken out of its heading change."""
@@ -474,7 +494,7 @@ class Navigator:
                 t_move = self.io.clock.now()
                 wr = self.io.walker.turn(float(np.clip(bearing, -math.pi / 2, math.pi / 2)),
                                          stop_check=self._tilt_stop_check)
-                self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_move))
+                self._integrate(wr, t_move)
                 if wr.stopped == "tilt" or not self._tilt_ok():
                     if self.state is not NavState.STOPPED:
                         self._stop(NavStatus.FELL, "tilt while turning")
@@ -501,6 +521,8 @@ class Navigator:
             self._emit(rec)
             return rec
         self._last_good_depth_s = self.io.clock.now()
+        if nav.heading_source == "imu" and self._yaw_ref is not None:
+            self.pose[2] = self._imu_heading()  # the body may have turned while the camera panned
 
         self._goto(NavState.PERCEIVE, f"{len(frames)} views")
         hm = self._perceive(frames, rec)
@@ -551,7 +573,7 @@ class Navigator:
             self._emit(rec)
             return rec
         rec.walk = wr
-        self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_move))
+        self._integrate(wr, t_move)
         self.distance_walked_m += wr.distance_m
         if np.hypot(*wr.delta_pose[:2]) >= 0.05:
             self._no_path_tries = 0  # real progress ends a recovery episode
@@ -604,7 +626,7 @@ class Navigator:
         self._log("recover", f"turning {math.degrees(angle):+.0f} deg toward unexplored space")
         t_move = self.io.clock.now()
         wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)
-        self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_move))
+        self._integrate(wr, t_move)
         if wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
             self._stop(NavStatus.FELL, "tilt while turning")
 
