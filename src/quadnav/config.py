@@ -171,6 +171,9 @@ class NavigatorConfig:
     memory_scans: int = 0
     gyro_calibration_s: float = 3.0
     heading_source: Literal["imu", "walker"] = "imu"
+    scan_matching: bool = False
+    scan_matching_scans: int = 2
+    scan_matching_window_m: float = 0.15
     safety_margin_m: float = 0.12
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25

@@ -99,3 +99,47 @@ def test_gyro_bias_is_calibrated_standing_and_removed_from_headings():
     corrected = nav._debias(np.array([0.5, 0.0, bias * 10.0]), t0)
     assert corrected[2] == pytest.approx(0.0, abs=1e-9)
     assert any(e["kind"] == "calibrate" for e in nav.events)
+
+
+class _TurningImu(_Imu):
+    """A gyro heading with a bias plus the body's true rotation, set by the test."""
+
+    def __init__(self, clock, bias):
+        super().__init__(clock, bias)
+        self.true_yaw = 0.0
+
+    def read(self):
+        from quadnav.drivers.base import ImuReading
+
+        yaw = self.true_yaw + self.bias * self.clock.t
+        return ImuReading(0.0, 0.0, (yaw + math.pi) % (2 * math.pi) - math.pi, self.bias, np.zeros(3), self.clock.t)
+
+
+@pytest.mark.parametrize("source", ["imu", "walker"])
+def test_heading_follows_the_imu_through_rotations_the_walker_misses(source):
+    from dataclasses import replace
+
+    from quadnav.config import Config
+    from quadnav.robots import load_robot
+    from quadnav.runtime.navigator import Navigator, RobotIO, WalkResult
+
+    clock = _Clock()
+    bias = math.radians(0.1)
+    imu = _TurningImu(clock, bias)
+    io = RobotIO(camera=None, pan=None, tof=None, imu=imu, clock=clock, walker=_Walker(clock))
+    cfg = Config()
+    cfg = replace(cfg, navigator=replace(cfg.navigator, heading_source=source))
+    nav = Navigator(io, load_robot("spotmicro"), cfg, goal_xy=(3.0, 0.0), start_pose=(0.0, 0.0, 0.5))
+    nav.calibrate_gyro(3.0)
+    t0 = clock.now()
+    clock.sleep(5.0)
+    imu.true_yaw = 0.3  # the walker saw 0.25 rad of it; 0.05 rad came while the body settled
+    nav._integrate(WalkResult(np.array([0.4, 0.0, 0.25 + bias * 5.0]), 0.4), t0)
+    expected = 0.5 + (0.3 if source == "imu" else 0.25)
+    assert nav.pose[2] == pytest.approx(expected, abs=1e-6)
+    np.testing.assert_allclose(nav.pose[:2], [0.4 * math.cos(0.5), 0.4 * math.sin(0.5)], atol=1e-9)
+    # and across the +-pi wrap
+    imu.true_yaw = math.pi - 0.2
+    nav._integrate(WalkResult(np.zeros(3), 0.0), clock.now())
+    if source == "imu":
+        assert nav.pose[2] == pytest.approx(0.5 + math.pi - 0.2 - 2 * math.pi, abs=1e-6)

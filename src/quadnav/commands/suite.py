@@ -17,6 +17,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-time", type=float, default=500.0, metavar="S", help="simulated-time limit per run")
     p.add_argument("--json", metavar="OUT", help="write the results as JSON")
     p.add_argument("--out", metavar="DIR", default="runs/suite", help="per-run reports go here")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="runs in parallel (processes); 1 = in order")
+
+
+def _one(job: tuple) -> dict:
+    """One run of the suite (top level so worker processes can import it)."""
+    from quadnav.runtime.simrun import run_world
+
+    name, world, mode, seed, max_time, out = job
+    res = run_world(world, seed=seed, max_time_s=max_time, planner_mode=mode, out_dir=Path(out) / f"{name}-{mode}",
+                    video=False)
+    m = dict(res.metrics)
+    m.update(name=name, mode=mode, success=_row_ok(m))
+    return m
 
 
 def _row_ok(m: dict) -> bool:
@@ -28,7 +41,6 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
     from quadnav.errors import InvalidInput
-    from quadnav.runtime.simrun import run_world
     from quadnav.sim.worlds import load_world, random_world
 
     worlds = []
@@ -39,18 +51,26 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInput(f"{folder}: no such worlds folder")
     worlds += [(f"random-{args.seed + i}", random_world(args.seed + i)) for i in range(args.random)]
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    if args.jobs < 1:
+        raise InvalidInput(f"--jobs must be >= 1, got {args.jobs}")
+    jobs = [(name, world, mode, args.seed, args.max_time, args.out) for name, world in worlds for mode in modes]
     results: list[dict] = []
     with Progress() as bar:
-        task = bar.add_task("suite", total=len(worlds) * len(modes))
-        for name, world in worlds:
-            for mode in modes:
-                bar.update(task, description=f"{name} [{mode}]")
-                res = run_world(world, seed=args.seed, max_time_s=args.max_time, planner_mode=mode,
-                                out_dir=Path(args.out) / f"{name}-{mode}", video=False)
-                m = dict(res.metrics)
-                m.update(name=name, mode=mode, success=_row_ok(m))
-                results.append(m)
+        task = bar.add_task("suite", total=len(jobs))
+        if args.jobs == 1:
+            for job in jobs:
+                bar.update(task, description=f"{job[0]} [{job[2]}]")
+                results.append(_one(job))
                 bar.advance(task)
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+                for fut in as_completed([pool.submit(_one, job) for job in jobs]):
+                    m = fut.result()
+                    bar.update(task, description=f"{m['name']} [{m['mode']}] done")
+                    results.append(m)
+                    bar.advance(task)
     lines = ["| world | " + " | ".join(f"{m} status | {m} goal dist [m] | {m} coll. | {m} time [s]" for m in modes)
              + " |", "|---|" + "---|" * (4 * len(modes))]
     for name, _ in worlds:

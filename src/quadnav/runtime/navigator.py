@@ -264,6 +264,7 @@ class Navigator:
         self._best_cycle = 0
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
+        self._match_refs: list[np.ndarray] = []  # obstacle points of the last scans, odom frame
         self._gyro_bias_samples: list[float] = []
         # (IMU yaw, time, heading estimate) at the moment the heading is anchored
         self._yaw_ref: tuple[float, float, float] | None = (io.imu.read().yaw, io.clock.now(), float(self.pose[2]))
@@ -439,6 +440,36 @@ class Navigator:
         rec.ground = list(res.grounds)
         return res.heightmap
 
+    def _match_scan(self, frames: list[DepthFrame], hm: HeightMap, rec: CycleRecord) -> None:
+        """Correct the pose estimate by registering this scan's obstacle points on the last ones'.
+
+        Off by default: in simulation the leg odometry between two scans errs by about 1 cm and
+        0.5 deg, less than the match itself (2-8 cm, from pan-servo and stereo errors).
+        """
+        from quadnav.localization import obstacle_points, register_points, to_frame
+
+        floor = hm.meta.get("floor_z_m")
+        if floor is None:
+            return
+        imu = self.io.imu.read()
+        pts = obstacle_points(frames, floor_z_m=float(floor), roll_rad=imu.roll, pitch_rad=imu.pitch)
+        if self._match_refs:
+            m = register_points(pts, np.concatenate(self._match_refs), self.pose,
+                                search_xy_m=self.config.navigator.scan_matching_window_m)
+            rec.stage_ms["scan_matching.points"] = float(len(pts))
+            if m.applied:
+                self.pose = m.pose.copy()
+                if self._yaw_ref is not None:
+                    self._yaw_ref = (imu.yaw, self.io.clock.now(), float(self.pose[2]))
+                self._log("localize", f"scan match: correction {m.correction[0]:+.3f} {m.correction[1]:+.3f} m "
+                          f"{math.degrees(m.correction[2]):+.1f} deg ({m.constrained} directions, "
+                          f"{m.inlier_fraction:.0%} inliers)", correction=m.correction.tolist())
+            else:
+                self._log("localize", f"scan match not used: {m.reason}")
+        if len(pts):
+            self._match_refs.append(to_frame(pts, self.pose))
+            del self._match_refs[:-self.config.navigator.scan_matching_scans]
+
     def _plan(self, hm: HeightMap, rec: CycleRecord) -> Any:
         from quadnav.planning import plan_from_config
 
@@ -527,6 +558,9 @@ class Navigator:
         self._goto(NavState.PERCEIVE, f"{len(frames)} views")
         hm = self._perceive(frames, rec)
         rec.heightmap = hm
+
+        if nav.scan_matching:
+            self._match_scan(frames, hm, rec)
 
         if nav.memory_scans > 0:
             hm = self._recall(hm)
