@@ -63,3 +63,79 @@ def test_bad_input():
         superpixel_fill(np.zeros((10, 10), np.float32), None, labels=np.zeros((10, 10), int), mode="mean")
     with pytest.raises(InvalidInput, match="labels shape"):
         superpixel_fill(np.zeros((10, 10), np.float32), None, labels=np.zeros((3, 3), int))
+
+
+def _images():
+    from skimage import data
+
+    rng = np.random.default_rng(3)
+    yield data.astronaut()[::3, ::3]  # 171 x 171
+    yield data.coffee()[::4, ::4]
+    yield rng.integers(0, 256, (60, 90, 3), dtype=np.uint8)
+    smooth = np.zeros((80, 120, 3), np.uint8)  # a narrow colour range (rescaled to [0, 1] by slic)
+    smooth[..., 0] = np.linspace(90, 110, 120).astype(np.uint8)[None, :]
+    smooth[..., 1] = 100 + (np.arange(80) // 20)[:, None]
+    smooth[..., 2] = 100
+    yield smooth
+    yield np.full((20, 30, 3), 128, np.uint8)  # flat: imax == imin
+
+
+@pytest.mark.parametrize("n_segments,compactness,iters", [(400, 10.0, 5), (50, 1.0, 10), (7, 30.0, 3)])
+def test_numba_slic_gives_scikit_image_labels(n_segments, compactness, iters):
+    from skimage.segmentation import slic
+
+    from quadnav.perception.superpixels import slic_numba
+
+    for img in _images():
+        ref = slic(img, n_segments=n_segments, compactness=compactness, start_label=0, channel_axis=-1,
+                   max_num_iter=iters, enforce_connectivity=True)
+        np.testing.assert_array_equal(slic_numba(img, n_segments=n_segments, compactness=compactness,
+                                                 max_num_iter=iters), ref)
+        ref = slic(img, n_segments=n_segments, compactness=compactness, start_label=0, channel_axis=-1,
+                   max_num_iter=iters, enforce_connectivity=False)
+        np.testing.assert_array_equal(slic_numba(img, n_segments=n_segments, compactness=compactness,
+                                                 max_num_iter=iters, enforce_connectivity=False), ref)
+
+
+def test_lab_kernel_matches_scikit_image():
+    from skimage.color import rgb2lab
+    from skimage.util import img_as_float
+
+    from quadnav.perception.superpixels import rgb_to_lab
+
+    for img in _images():
+        f = img_as_float(img)  # what slic() does before rgb2lab
+        f = f - f.min()
+        if f.max() > 0:
+            f /= f.max()
+        ref = rgb2lab(f[None])[0] * 0.1
+        np.testing.assert_array_equal(np.moveaxis(rgb_to_lab(img, 0.1), 0, -1), ref)
+
+
+@pytest.mark.parametrize("downscale", [1, 2, 3])
+def test_slic_labels_both_implementations_and_low_resolution_fill(downscale):
+    from skimage import data
+
+    from quadnav.perception.superpixels import superpixel_fill_reference
+
+    color = np.ascontiguousarray(data.astronaut()[:240, :300])
+    ref = slic_labels(color, n_segments=60, downscale=downscale, impl="skimage")
+    np.testing.assert_array_equal(slic_labels(color, n_segments=60, downscale=downscale), ref)
+    rng = np.random.default_rng(1)
+    depth = rng.uniform(0.5, 4, ref.shape).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.3] = np.nan
+    depth[rng.random(depth.shape) < 0.05] = 0.0
+    small = slic_labels(color, n_segments=60, downscale=downscale, full_resolution=False)
+    for mode in ("fill", "replace"):
+        want = superpixel_fill_reference(depth, ref, mode)
+        np.testing.assert_array_equal(superpixel_fill(depth, None, labels=ref, mode=mode), want)
+        np.testing.assert_array_equal(superpixel_fill(depth, color, n_segments=60, downscale=downscale, mode=mode),
+                                      want)
+        if small.shape != depth.shape:  # the kernel's integer upsampling is OpenCV's nearest neighbour
+            got = np.empty_like(depth)
+            from quadnav.perception import _kernels
+
+            n = int(small.max()) + 1
+            _kernels.superpixel_fill_kernel(depth, small, downscale, n, mode == "replace", np.empty(n),
+                                            np.empty(n, np.int64), got)
+            np.testing.assert_array_equal(got, want)

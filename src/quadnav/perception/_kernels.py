@@ -10,8 +10,40 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from quadnav._jit import njit, register_warmup
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """Fused multiply-add ``a * b + c`` with one rounding (LLVM's ``llvm.fma.f64``)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        import llvmlite.ir as ir
+
+        fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType()] * 3)
+        return builder.call(cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64"), args)
+
+    return sig, codegen
+
+
+@njit
+def matvec3_kernel(rgb, m, fused, out):
+    """``out = rgb @ m.T`` for (N, 3) float64, summing as BLAS does: ``fused`` with fused
+    multiply-adds ``fma(b, m2, fma(g, m1, r * m0))`` (OpenBLAS on FMA hardware), else plainly."""
+    for i in range(rgb.shape[0]):
+        r = rgb[i, 0]
+        g = rgb[i, 1]
+        b = rgb[i, 2]
+        for c in range(3):
+            if fused:
+                out[i, c] = _fma(b, m[c, 2], _fma(g, m[c, 1], r * m[c, 0]))
+            else:
+                out[i, c] = r * m[c, 0] + g * m[c, 1] + b * m[c, 2]
 
 
 @njit
@@ -350,6 +382,229 @@ def shadow_sweep_kernel(order, ranges, leaf, occl, lo1, hi1, lo2, hi2, heights, 
         start = stop
 
 
+@njit
+def rgb_xyz_kernel(rgb, gamma_lut, fused, out):
+    """sRGB uint8 (h, w, 3) -> CIE XYZ over the D65 white point, planar ``out`` (3, h, w) float64.
+
+    The first steps of ``skimage.color.rgb2lab`` as :func:`skimage.segmentation.slic` runs them:
+    ``gamma_lut[v]`` is the linearised value of the (rescaled) channel value ``v``, then the
+    ``xyz_from_rgb`` matrix (summed as numpy's matmul sums it: ``fused``, see
+    :func:`matvec3_kernel`) and the white point. :func:`xyz_lab_kernel` finishes. The
+    reference is scikit-image itself (``tests/perception/test_superpixels.py``).
+    """
+    h, w, _ = rgb.shape
+    # skimage.color.colorconv.xyz_from_rgb and the D65 / 2 deg white point
+    m00, m01, m02 = 0.412453, 0.357580, 0.180423
+    m10, m11, m12 = 0.212671, 0.715160, 0.072169
+    m20, m21, m22 = 0.019334, 0.119193, 0.950227
+    wx, wy, wz = 0.95047, 1.0, 1.08883
+    for i in range(h):
+        for j in range(w):
+            r = gamma_lut[rgb[i, j, 0]]
+            g = gamma_lut[rgb[i, j, 1]]
+            b = gamma_lut[rgb[i, j, 2]]
+            if fused:
+                out[0, i, j] = _fma(b, m02, _fma(g, m01, r * m00)) / wx
+                out[1, i, j] = _fma(b, m12, _fma(g, m11, r * m10)) / wy
+                out[2, i, j] = _fma(b, m22, _fma(g, m21, r * m20)) / wz
+            else:
+                out[0, i, j] = (r * m00 + g * m01 + b * m02) / wx
+                out[1, i, j] = (r * m10 + g * m11 + b * m12) / wy
+                out[2, i, j] = (r * m20 + g * m21 + b * m22) / wz
+
+
+@njit
+def xyz_lab_kernel(xyz, cbrt_xyz, ratio, out):
+    """White-scaled XYZ (3, h, w) -> Lab times ``ratio`` (3, h, w), given ``cbrt_xyz = np.cbrt(xyz)``
+    (numpy's cube root, which skimage uses; libm's differs in the last bit)."""
+    _, h, w = xyz.shape
+    for i in range(h):
+        for j in range(w):
+            x = xyz[0, i, j]
+            y = xyz[1, i, j]
+            z = xyz[2, i, j]
+            x = cbrt_xyz[0, i, j] if x > 0.008856 else 7.787 * x + 16.0 / 116.0
+            y = cbrt_xyz[1, i, j] if y > 0.008856 else 7.787 * y + 16.0 / 116.0
+            z = cbrt_xyz[2, i, j] if z > 0.008856 else 7.787 * z + 16.0 / 116.0
+            out[0, i, j] = ((116.0 * y) - 16.0) * ratio
+            out[1, i, j] = (500.0 * (x - y)) * ratio
+            out[2, i, j] = (200.0 * (y - z)) * ratio
+
+
+@njit
+def slic_kernel(image, segments, step_y, step_x, spatial_weight, max_num_iter, labels, distance, counts, xs):
+    """k-means in (y, x, colour) of a 2-D image: ``skimage.segmentation._slic._slic_cython``.
+
+    The same loops and the same floating-point operations in the same order as scikit-image's
+    Cython kernel for a 2-D image without mask (``depth = 1``, ``slic_zero=False``,
+    ``start_label=0``), so the labels are the same. ``image`` is planar (3, h, w) (scaled
+    Lab); ``segments`` (n, 6) holds ``[z, y, x, c0, c1, c2]`` per centre (z is always 0) and is
+    updated in place; ``labels`` (h, w) intp receives the label of every pixel (-1 where none);
+    ``distance`` (h, w) float64 and ``counts`` (n,) intp are scratch; ``xs`` = arange(w) float64.
+    """
+    _, h, w = image.shape
+    n = segments.shape[0]
+    for y in range(h):
+        for x in range(w):
+            labels[y, x] = -1
+    big = 1.7976931348623157e308  # DBL_MAX
+    for _ in range(max_num_iter):
+        change = False
+        for y in range(h):
+            for x in range(w):
+                distance[y, x] = big
+        for k in range(n):
+            cz = segments[k, 0]
+            cy = segments[k, 1]
+            cx = segments[k, 2]
+            if not (cy == cy and cx == cx):
+                continue  # an empty segment (NaN centre) wins no pixel
+            y_min = int(max(cy - 2 * step_y, 0.0))
+            y_max = int(min(cy + 2 * step_y + 1, float(h)))
+            x_min = int(max(cx - 2 * step_x, 0.0))
+            x_max = int(min(cx + 2 * step_x + 1, float(w)))
+            nx = x_max - x_min
+            dz = 1.0 * (cz - 0)
+            dz *= dz
+            c0 = segments[k, 3]
+            c1 = segments[k, 4]
+            c2 = segments[k, 5]
+            n_changed = 0
+            xr = xs[x_min:x_max]
+            for y in range(y_min, y_max):
+                dy = 1.0 * (cy - y)
+                dy *= dy
+                dzy = dz + dy
+                # row slices indexed from 0 and a branch-free body: LLVM vectorises it
+                drow = distance[y, x_min:x_max]
+                lrow = labels[y, x_min:x_max]
+                i0 = image[0, y, x_min:x_max]
+                i1 = image[1, y, x_min:x_max]
+                i2 = image[2, y, x_min:x_max]
+                for i in range(nx):
+                    dx = 1.0 * (cx - xr[i])
+                    dx *= dx
+                    dist = (dzy + dx) * spatial_weight
+                    t = i0[i] - c0
+                    dc = 0.0 + t * t
+                    t = i1[i] - c1
+                    dc += t * t
+                    t = i2[i] - c2
+                    dc += t * t
+                    dist += dc
+                    old = drow[i]
+                    better = old > dist
+                    drow[i] = dist if better else old
+                    lrow[i] = k if better else lrow[i]
+                    n_changed += better
+            if n_changed > 0:
+                change = True
+        if not change:
+            break
+        for k in range(n):
+            counts[k] = 0
+            for c in range(6):
+                segments[k, c] = 0.0
+        for y in range(h):
+            for x in range(w):
+                k = labels[y, x]
+                counts[k] += 1
+                segments[k, 0] += 0
+                segments[k, 1] += y
+                segments[k, 2] += x
+                segments[k, 3] += image[0, y, x]
+                segments[k, 4] += image[1, y, x]
+                segments[k, 5] += image[2, y, x]
+        for k in range(n):
+            for c in range(6):
+                segments[k, c] /= counts[k]
+
+
+@njit
+def enforce_connectivity_kernel(segments, min_size, max_size, out, coords):
+    """``skimage.segmentation._slic._enforce_label_connectivity_cython`` for a 2-D label image.
+
+    Connected components (4-neighbourhood, in raster order) get new labels from 0; components
+    smaller than ``min_size`` join the last adjacent labelled one. ``out`` (h, w) intp and
+    ``coords`` (max_size, 2) intp are caller-allocated.
+    """
+    h, w = segments.shape
+    ddx = (1, -1, 0, 0)
+    ddy = (0, 0, 1, -1)
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = -1
+    current_new_label = 0
+    for y in range(h):
+        for x in range(w):
+            if segments[y, x] == -1:
+                continue
+            if out[y, x] > -1:
+                continue
+            adjacent = current_new_label
+            label = segments[y, x]
+            out[y, x] = current_new_label
+            size = 1
+            visited = 0
+            coords[0, 0] = y
+            coords[0, 1] = x
+            while visited < size and size < max_size:
+                for i in range(4):
+                    yy = coords[visited, 0] + ddy[i]
+                    xx = coords[visited, 1] + ddx[i]
+                    if 0 <= xx < w and 0 <= yy < h:
+                        if segments[yy, xx] == label and out[yy, xx] == -1:
+                            out[yy, xx] = current_new_label
+                            coords[size, 0] = yy
+                            coords[size, 1] = xx
+                            size += 1
+                            if size >= max_size:
+                                break
+                        elif out[yy, xx] > -1 and out[yy, xx] != current_new_label:
+                            adjacent = out[yy, xx]
+                visited += 1
+            if size < min_size:
+                for i in range(size):
+                    out[coords[i, 0], coords[i, 1]] = adjacent
+            else:
+                current_new_label += 1
+
+
+@njit
+def superpixel_fill_kernel(depth, labels, lab_scale, n_labels, replace, sums, counts, out):
+    """Superpixel means of the valid depths, written into the invalid pixels (or all, ``replace``).
+
+    ``labels`` may be at a lower resolution: pixel ``(v, u)`` has label
+    ``labels[v // lab_scale, u // lab_scale]`` (nearest-neighbour upsampling by an integer
+    factor). Sums are float64 in raster order, as ``np.bincount`` adds them; a superpixel
+    without valid depth gives NaN. ``sums`` (n_labels,) float64 and ``counts`` (n_labels,)
+    int64 are scratch.
+    """
+    H, W = depth.shape
+    for k in range(n_labels):
+        sums[k] = 0.0
+        counts[k] = 0
+    for v in range(H):
+        lr = labels[v // lab_scale]
+        for u in range(W):
+            z = depth[v, u]
+            if z > 0.0 and z < np.inf:
+                k = lr[u // lab_scale]
+                sums[k] += z
+                counts[k] += 1
+    nan = np.float32(np.nan)
+    for v in range(H):
+        lr = labels[v // lab_scale]
+        for u in range(W):
+            z = depth[v, u]
+            if replace or not (z > 0.0 and z < np.inf):
+                k = lr[u // lab_scale]
+                c = counts[k]
+                out[v, u] = np.float32(sums[k] / c) if c > 0 else nan
+            else:
+                out[v, u] = z
+
+
 @register_warmup
 def _warmup() -> None:
     d = np.full((4, 4), 1.0, np.float32)
@@ -372,3 +627,14 @@ def _warmup() -> None:
     z = np.zeros(1, np.int64)
     shadow_sweep_kernel(z, np.zeros(1), z, np.zeros(1, np.bool_), z, z - 1, z, z - 1, np.zeros(1),
                         np.zeros(1), 1, np.zeros(1), np.zeros(1))
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    lab = np.zeros((3, 4, 4))
+    rgb_xyz_kernel(rgb, np.zeros(256), True, lab)
+    rgb_xyz_kernel(rgb, np.zeros(256), False, lab)
+    xyz_lab_kernel(lab, lab, 0.1, lab.copy())
+    matvec3_kernel(np.zeros((2, 3)), np.eye(3), True, np.zeros((2, 3)))
+    matvec3_kernel(np.zeros((2, 3)), np.eye(3), False, np.zeros((2, 3)))
+    lbl = np.zeros((4, 4), np.intp)
+    slic_kernel(lab, np.zeros((1, 6)), 2, 2, 0.25, 2, lbl, np.zeros((4, 4)), np.zeros(1, np.intp), np.arange(4.0))
+    enforce_connectivity_kernel(lbl, 1, 16, np.zeros((4, 4), np.intp), np.zeros((16, 2), np.intp))
+    superpixel_fill_kernel(d, lbl.astype(np.int32), 1, 1, False, np.zeros(1), np.zeros(1, np.int64), np.empty_like(d))
