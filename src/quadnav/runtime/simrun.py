@@ -20,8 +20,8 @@ device Protocols, and afterwards measures what really happened from MuJoCo's gro
 ``plan_ms_median``   median planning time per cycle [ms]
 ``odometry_drift_m`` distance between the robot's pose estimate and the truth at the end [m]
 ``world``, ``seed``  what was run
-plus ``gait``, ``wall_time_s``, ``planner_mode`` and ``path_over_terrain_m`` (true path length on
-stairs/ramp tops) for context.
+plus ``gait``, ``wall_time_s``, ``planner_mode``, ``collision_geoms`` and ``collision_first_s``
+(each touching geom pair and the simulated time it first touched) for context.
 """
 
 from __future__ import annotations
@@ -222,6 +222,7 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
         "planner_mode": cfg.planning.mode,
         "wall_time_s": time.perf_counter() - wall0,
         "collision_geoms": list(wm.collision_geoms),
+        "collision_first_s": dict(wm.collision_first_s),
         "fall_reason": wm.fall_reason,
     }
     result = RunResult(metrics=metrics, navigator=nav, out_dir=None if out_dir is None else Path(out_dir),

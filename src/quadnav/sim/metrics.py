@@ -47,6 +47,7 @@ class WalkMetrics:
     fall_reason: str
     collision_ticks: int
     collision_geoms: list[str] = field(default_factory=list)
+    collision_first_s: dict[str, float] = field(default_factory=dict)
     slip_m: float = 0.0
     slip_per_m: float = 0.0
     saturation_fraction: float = 0.0
@@ -103,7 +104,7 @@ class WalkRecorder:
         self._t: list[float] = []
         self._pose: list[np.ndarray] = []
         self._coll_ticks = 0
-        self._coll_names: set[str] = set()
+        self._coll_first: dict[str, float] = {}  # geom pair -> first time it touched [s]
         self._slip = 0.0
         self._last_t: float | None = None
         self._fell_at = float("nan")
@@ -138,12 +139,12 @@ class WalkRecorder:
             other_name = self._names[other]
             if mine not in self._feet:
                 collided = True
-                self._coll_names.add(f"{self._names[mine]}-{other_name}")
+                self._coll_first.setdefault(f"{self._names[mine]}-{other_name}", t)
                 continue
             if self.side_prefixes and other_name.startswith(self.side_prefixes) \
                     and abs(normal[2]) < self.side_normal_z:
                 collided = True
-                self._coll_names.add(f"{self._names[mine]}-{other_name}")
+                self._coll_first.setdefault(f"{self._names[mine]}-{other_name}", t)
             if force > self.load_threshold_n and dt > 0:
                 # velocity of the foot material at the contact point
                 mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, mine, v6, 0)
@@ -182,7 +183,8 @@ class WalkRecorder:
             fall_time_s=self._fell_at,
             fall_reason=self._fall_reason,
             collision_ticks=self._coll_ticks,
-            collision_geoms=sorted(self._coll_names),
+            collision_geoms=sorted(self._coll_first),
+            collision_first_s=dict(sorted(self._coll_first.items(), key=lambda kv: kv[1])),
             slip_m=self._slip,
             slip_per_m=self._slip / max(path_len, 1e-6),
             saturation_fraction=float(stats.get("saturation_fraction_mean", 0.0)),
