@@ -75,3 +75,29 @@ def naive_infer(elev, resolution, origin, sensor_xy, occluder_height_m, mode, ca
     new = np.where(shadowed, np.maximum(own, sh), elev)
     new[~np.isfinite(new)] = np.nan
     return shadowed, new.astype(np.float32)
+
+
+def sweep_geometry_reference(shape, resolution, origin, sensor_xy):
+    """The occlusion sweep's geometry (bearing ranks, spans, range order) in plain numpy."""
+    from quadnav.perception.occlusion import _cell_geometry_reference
+
+    r, theta, lo, hi, contains = _cell_geometry_reference(shape, resolution, origin, sensor_xy)
+    flat_theta = theta.ravel()
+    sort_b = np.argsort(flat_theta, kind="stable")
+    bearings = flat_theta[sort_b]
+    n = flat_theta.size
+    leaf = np.empty(n, np.int64)
+    leaf[sort_b] = np.arange(n)
+    lo_f, hi_f = lo.ravel(), hi.ravel()
+    lo1 = np.searchsorted(bearings, np.maximum(lo_f, -np.pi), "left")
+    hi1 = np.searchsorted(bearings, np.minimum(hi_f, np.pi), "right") - 1
+    lo2 = np.full(n, 0, np.int64)
+    hi2 = np.full(n, -1, np.int64)
+    wlo = lo_f < -np.pi
+    lo2[wlo] = np.searchsorted(bearings, lo_f[wlo] + 2 * np.pi, "left")
+    hi2[wlo] = n - 1
+    whi = hi_f > np.pi
+    lo2[whi] = 0
+    hi2[whi] = np.searchsorted(bearings, hi_f[whi] - 2 * np.pi, "right") - 1
+    order = np.argsort(r.ravel(), kind="stable")
+    return {"r": r, "contains": contains, "leaf": leaf, "lo1": lo1, "hi1": hi1, "lo2": lo2, "hi2": hi2, "order": order}

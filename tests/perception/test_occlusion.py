@@ -91,3 +91,50 @@ def test_none_mode_and_bad_input():
     with pytest.raises(InvalidInput, match="resolution"):
         shadow_sweep(np.zeros((3, 3)), resolution=-1.0, origin=(0, 0), sensor_xy=(0, 0))
     assert math.isfinite(hm.resolution)
+
+
+@pytest.mark.parametrize("shape,res,origin,sensor", [
+    ((120, 120), 0.05, (-3.0, -3.0), (0.14109476, 0.0)),
+    ((120, 120), 0.05, (-3.0, -3.0), (0.1410947600123, -0.0003711751)),
+    ((37, 23), 0.1, (-1.2, -0.9), (0.05, 0.05)),  # sensor on a cell corner
+    ((20, 20), 0.1, (-1.0, -1.0), (1.3, -0.4)),  # sensor outside the map
+    ((16, 16), 0.1, (-0.8, -0.8), (0.0, 0.0)),
+])
+def test_sweep_geometry_matches_numpy_reference(shape, res, origin, sensor):
+    from occlusion_reference import sweep_geometry_reference
+
+    from quadnav.perception import _kernels
+    from quadnav.perception.occlusion import _cell_geometry_reference, _sweep_geometry
+
+    _sweep_geometry.cache_clear()
+    got = _sweep_geometry(shape, res, origin, sensor)
+    want = sweep_geometry_reference(shape, res, origin, sensor)
+    for k in ("r", "contains", "lo2", "hi2"):
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    # ranks may differ among exactly equal bearings / ranges (any sort order); the values may not
+    theta = _cell_geometry_reference(shape, res, origin, sensor)[1].ravel()
+    bearings = np.sort(theta)
+    np.testing.assert_array_equal(bearings[got["leaf"]], bearings[want["leaf"]])
+    for k in ("lo1", "hi1"):
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    np.testing.assert_array_equal(got["rf"][got["order"]], want["r"].ravel()[want["order"]])
+    # and the sweep gives the same shadows with either geometry
+    rng = np.random.default_rng(7)
+    n = got["rf"].size
+    size = got["size"]
+    for _ in range(3):
+        heights = np.where(rng.random(n) < 0.15, rng.uniform(0.05, 0.4, n), 0.0)
+        occl = (heights > 0.03) & ~want["contains"].ravel()
+        slopes = np.where(occl, (heights - 0.3) / np.maximum(got["rf"], 1e-9), -np.inf)
+        outs = []
+        for geo in (got, want):
+            sh, ss = np.empty(n), np.empty(n)
+            _kernels.shadow_sweep_kernel(np.ascontiguousarray(geo["order"], np.int64), got["rf"],
+                                         np.ascontiguousarray(geo["leaf"], np.int64), occl,
+                                         np.ascontiguousarray(geo["lo1"], np.int64),
+                                         np.ascontiguousarray(geo["hi1"], np.int64),
+                                         np.ascontiguousarray(geo["lo2"], np.int64),
+                                         np.ascontiguousarray(geo["hi2"], np.int64), heights, slopes, size, sh, ss)
+            outs.append((sh, ss))
+        np.testing.assert_array_equal(outs[0][0], outs[1][0])
+        np.testing.assert_array_equal(outs[0][1], outs[1][1])

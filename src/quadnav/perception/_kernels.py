@@ -319,6 +319,68 @@ def band_wls_kernel(hist, step, slope, icpt, band, v_min):
 
 
 @njit
+def bearing_span_kernel(theta, c0, c1, c2, c3, lo, hi):
+    """Angular span of every cell: the min / max over its corners' bearings ``c0..c3`` relative to
+    its centre bearing ``theta``, wrapped to [-pi, pi) as numpy's ``(a + pi) % (2 pi) - pi``
+    (the same IEEE operations, so the same bits), returned as absolute ``theta + min`` /
+    ``theta + max`` (flat arrays)."""
+    pi = np.pi
+    two_pi = 2 * np.pi
+    for c in range(theta.shape[0]):
+        t = theta[c]
+        mn = np.inf
+        mx = -np.inf
+        for q in range(4):
+            b = c0[c] if q == 0 else c1[c] if q == 1 else c2[c] if q == 2 else c3[c]
+            a = ((b - t) + pi) % two_pi - pi
+            mn = min(mn, a)
+            mx = max(mx, a)
+        lo[c] = t + mn
+        hi[c] = t + mx
+
+
+@njit
+def near_searchsorted_kernel(a, queries, starts, right, out):
+    """``np.searchsorted(a, queries, side)`` (``right`` or left) for queries that lie near a known
+    position of the sorted ``a``: an exponential search from ``starts[q]``, then bisection.
+
+    The same indices as numpy's binary search (``a`` without NaN), found in O(log distance)
+    instead of O(log n) cache-missing steps per query.
+    """
+    n = a.shape[0]
+    for q in range(queries.shape[0]):
+        v = queries[q]
+        p = min(max(starts[q], 0), n)
+        # the answer i satisfies: a[i-1] < v <= a[i] (left) or a[i-1] <= v < a[i] (right)
+        if p < n and (a[p] < v or (right and a[p] == v)):
+            lo = p + 1  # the answer is above p
+            step = 1
+            hi = lo
+            while hi < n and (a[hi] < v or (right and a[hi] == v)):
+                lo = hi + 1
+                hi = lo + step
+                step *= 2
+            hi = min(hi, n)
+        else:
+            hi = p  # the answer is at or below p
+            step = 1
+            lo = hi - 1
+            while lo >= 0 and not (a[lo] < v or (right and a[lo] == v)):
+                hi = lo
+                lo = hi - step
+                step *= 2
+            lo = max(lo + 1, 0)
+        # bisection in [lo, hi]: every index below lo is "before" v, hi is "at or after"
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if a[mid] < v or (right and a[mid] == v):
+                lo = mid + 1
+            else:
+                hi = mid
+        out[q] = lo
+
+
+@njit
 def shadow_sweep_kernel(order, ranges, leaf, occl, lo1, hi1, lo2, hi2, heights, slopes, size,
                         shadow_h, shadow_s):
     """Polar sweep of occlusion: cells by increasing range, a max segment tree over bearings.
@@ -625,6 +687,9 @@ def _warmup() -> None:
     band_wls_kernel(h, 0.25, 0.1, 0.0, 0.5, 0)
     hough_votes_kernel(h, 3, 0.2, np.zeros(h.shape, np.uint8))
     z = np.zeros(1, np.int64)
+    near_searchsorted_kernel(np.zeros(1), np.zeros(1), z, True, z.copy())
+    o1 = np.zeros(1)
+    bearing_span_kernel(o1, o1, o1, o1, o1, o1.copy(), o1.copy())
     shadow_sweep_kernel(z, np.zeros(1), z, np.zeros(1, np.bool_), z, z - 1, z, z - 1, np.zeros(1),
                         np.zeros(1), 1, np.zeros(1), np.zeros(1))
     rgb = np.zeros((4, 4, 3), np.uint8)

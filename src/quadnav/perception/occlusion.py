@@ -45,6 +45,29 @@ __all__ = ["shadow_sweep", "infer_occlusion"]
 
 def _cell_geometry(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
                    sensor_xy: tuple[float, float]):
+    """Per cell: range and bearing of its centre from the sensor, the bearings of its angular span
+    (flat), and whether it contains the sensor (the reference is ``_cell_geometry_reference``)."""
+    nx, ny = shape
+    xs = origin[0] + (np.arange(nx) + 0.5) * resolution - sensor_xy[0]
+    ys = origin[1] + (np.arange(ny) + 0.5) * resolution - sensor_xy[1]
+    dx = np.broadcast_to(xs[:, None], shape)
+    dy = np.broadcast_to(ys[None, :], shape)
+    r = np.hypot(dx, dy)
+    theta = np.arctan2(dy, dx)
+    half = resolution / 2.0
+    # numpy's arctan2 (the reference's values to the last bit); the wrapping and min / max in one pass
+    corners = [np.arctan2(dy + sy, dx + sx).ravel() for sx in (-half, half) for sy in (-half, half)]
+    n = theta.size
+    lo, hi = np.empty(n), np.empty(n)
+    _kernels.bearing_span_kernel(theta.ravel(), *corners, lo, hi)
+    # a cell containing the sensor subtends everything; it never occludes
+    contains = (np.abs(dx) <= half) & (np.abs(dy) <= half)
+    return r, theta, lo, hi, contains
+
+
+def _cell_geometry_reference(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
+                             sensor_xy: tuple[float, float]):
+    """:func:`_cell_geometry` in plain numpy (spans as (nx, ny) arrays)."""
     nx, ny = shape
     xs = origin[0] + (np.arange(nx) + 0.5) * resolution - sensor_xy[0]
     ys = origin[1] + (np.arange(ny) + 0.5) * resolution - sensor_xy[1]
@@ -61,7 +84,6 @@ def _cell_geometry(shape: tuple[int, int], resolution: float, origin: tuple[floa
             a = (a + np.pi) % (2 * np.pi) - np.pi  # corner bearing relative to the centre's
             lo = np.minimum(lo, a)
             hi = np.maximum(hi, a)
-    # a cell containing the sensor subtends everything; it never occludes
     contains = (np.abs(dx) <= half) & (np.abs(dy) <= half)
     return r, theta, theta + lo, theta + hi, contains
 
@@ -69,17 +91,24 @@ def _cell_geometry(shape: tuple[int, int], resolution: float, origin: tuple[floa
 @functools.lru_cache(maxsize=16)
 def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
                     sensor_xy: tuple[float, float]) -> dict[str, np.ndarray]:
-    """Everything of the sweep that depends only on the map geometry (cached: it rarely changes)."""
-    r, theta, lo, hi, contains = _cell_geometry(shape, resolution, origin, sensor_xy)
+    """Everything of the sweep that depends only on the map geometry (cached, but the levelled
+    sensor position moves by a fraction of a millimetre from scan to scan, so it mostly misses)."""
+    r, theta, lo_f, hi_f, contains = _cell_geometry(shape, resolution, origin, sensor_xy)
     flat_theta = theta.ravel()
-    sort_b = np.argsort(flat_theta, kind="stable")
+    # Any sort will do (twice as fast as a stable one): cells of equal bearing are all inside or
+    # all outside every span, and cells of equal range are all queried before any is inserted,
+    # so the order among ties changes no result.
+    sort_b = np.argsort(flat_theta)
     bearings = flat_theta[sort_b]
     n = flat_theta.size
     leaf = np.empty(n, np.int64)
     leaf[sort_b] = np.arange(n)
-    lo_f, hi_f = lo.ravel(), hi.ravel()
-    lo1 = np.searchsorted(bearings, np.maximum(lo_f, -np.pi), "left").astype(np.int64)
-    hi1 = (np.searchsorted(bearings, np.minimum(hi_f, np.pi), "right") - 1).astype(np.int64)
+    # searchsorted, but each query starts at its own cell's bearing, which its span contains
+    lo1 = np.empty(n, np.int64)
+    hi1 = np.empty(n, np.int64)
+    _kernels.near_searchsorted_kernel(bearings, np.maximum(lo_f, -np.pi), leaf, False, lo1)
+    _kernels.near_searchsorted_kernel(bearings, np.minimum(hi_f, np.pi), leaf, True, hi1)
+    hi1 -= 1
     # spans that wrap around +-pi: the part beyond goes to the other end of the bearing order
     lo2 = np.full(n, 0, np.int64)
     hi2 = np.full(n, -1, np.int64)
@@ -90,7 +119,7 @@ def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[flo
     lo2[whi] = 0
     hi2[whi] = np.searchsorted(bearings, hi_f[whi] - 2 * np.pi, "right") - 1
     rf = np.ascontiguousarray(r.ravel())
-    order = np.argsort(rf, kind="stable").astype(np.int64)
+    order = np.argsort(rf).astype(np.int64)
     size = 1
     while size < n:
         size *= 2
