@@ -116,3 +116,30 @@ def test_fused_kernel_can_skip_the_disparity_image():
     np.testing.assert_array_equal(h1, h2)
     valid = (z >= 0.35) & (z <= 10.0)
     assert r1 == r2 == (int(valid.sum()), 1)
+
+
+@pytest.mark.parametrize("roll", [0.0025, -0.04, 0.3, -1.2, 1e-7])
+def test_derotated_vdisparity_kernel_matches_warp_then_histogram(roll):
+    from quadnav.perception.ground import derotate_disparity, derotation_matrix
+    from quadnav.types import CameraIntrinsics
+
+    k = CameraIntrinsics.oakd_400p()
+    rng = np.random.default_rng(4)
+    # a floor-like ramp of depths with noise, holes, near and far pixels
+    v = np.arange(k.height, dtype=np.float64)[:, None]
+    depth = (60.0 / np.maximum(v - 150.0, 5.0) + rng.normal(0, 0.05, k.shape)).astype(np.float32)
+    depth[rng.random(k.shape) < 0.1] = np.nan
+    depth[rng.random(k.shape) < 0.02] = 0.2  # nearer than the minimum
+    depth[rng.random(k.shape) < 0.02] = 15.0  # beyond the maximum
+    fb = k.fx * k.baseline_m
+    n_bins = n_disparity_bins(fb / 0.35, 0.25)
+    # the disparity image the pipeline used to warp (float64 fb / Z rounded to float32)
+    disp = np.empty(k.shape, np.float32)
+    _kernels.depth_disparity_vdisp_kernel(depth, fb, 0.35, 10.0, 0.25, n_bins, disp,
+                                          np.zeros((k.height, n_bins), np.int32))
+    want = v_disparity(derotate_disparity(disp, k, roll), step_px=0.25, max_disparity_px=fb / 0.35)
+    got = np.zeros((k.height, n_bins), np.int32)
+    n_valid, n_inf = _kernels.depth_vdisp_derotated_kernel(depth, fb, 0.35, 10.0, 0.25, n_bins,
+                                                           derotation_matrix(k, roll), got)
+    np.testing.assert_array_equal(got, want)
+    assert n_valid == int(((depth >= 0.35) & (depth <= 10.0)).sum()) and n_inf == 0

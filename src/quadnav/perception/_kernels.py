@@ -99,6 +99,56 @@ def depth_disparity_vdisp_kernel(depth, fb, min_z, max_z, step, n_bins, disp_out
 
 
 @njit
+def depth_vdisp_derotated_kernel(depth, fb, min_z, max_z, step, n_bins, M, hist_out):
+    """V-disparity of the de-rolled disparity image straight from depth, one pass.
+
+    Equivalent to ``depth -> disparity (float32, NaN invalid)`` then
+    ``cv2.warpAffine(disp, M, INTER_NEAREST | WARP_INVERSE_MAP, NaN border)`` then
+    :func:`vdisparity_kernel`, without either image: each destination pixel takes the source
+    pixel ``rint(M @ (u, v, 1))`` in float64, which is what this OpenCV build's nearest-neighbour
+    warp picks (checked against it in the tests), so the histogram is the same. ``M`` is the
+    2x3 destination -> source map. Returns (number of depths within [min_z, max_z], number of
+    infinite depths), counted over the source image.
+    """
+    H, W = depth.shape
+    n_valid = 0
+    n_inf = 0
+    for v in range(H):
+        for u in range(W):
+            z = depth[v, u]
+            if z >= min_z and z <= max_z:
+                n_valid += 1
+            elif z == np.inf or z == -np.inf:
+                n_inf += 1
+    au = np.empty(W)
+    bu = np.empty(W)
+    for u in range(W):
+        au[u] = M[0, 0] * u
+        bu[u] = M[1, 0] * u
+    inv = 1.0 / step
+    for v in range(H):
+        cx = M[0, 1] * v + M[0, 2]
+        cy = M[1, 1] * v + M[1, 2]
+        for u in range(W):
+            fx = np.rint(au[u] + cx)
+            fy = np.rint(bu[u] + cy)
+            if not (fx >= 0.0 and fx < W and fy >= 0.0 and fy < H):
+                continue  # the NaN border
+            sx = int(fx)
+            sy = int(fy)
+            z = depth[sy, sx]
+            if not (z >= min_z and z <= max_z):
+                continue
+            d = np.float32(fb / z)  # the disparity image is float32
+            if not (d > 0.0 and d < np.inf):
+                continue
+            k = int(math.floor(d * inv + 0.5))
+            if k < n_bins:
+                hist_out[v, k] += 1
+    return n_valid, n_inf
+
+
+@njit
 def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
     """Accumulate (N, 3) points into density D, max-height G and floor-count Fc grids.
 
@@ -674,6 +724,7 @@ def _warmup() -> None:
     vdisparity_kernel(d, 0.25, 8, h)
     depth_disparity_vdisp_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.empty_like(d), h)
     depth_disparity_vdisp_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.empty((0, 0), np.float32), h)
+    depth_vdisp_derotated_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.eye(3)[:2].copy(), h)
     D = np.zeros((2, 2, 2), np.int32)
     G = np.zeros((2, 2, 2), np.float32)
     Fc = np.zeros((2, 2, 2), np.int32)

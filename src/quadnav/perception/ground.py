@@ -87,6 +87,16 @@ def camera_roll_from_attitude(T_body_camera: np.ndarray, body_roll_rad: float, b
     return float(math.atan2(g_cam[0], g_cam[1]))
 
 
+def derotation_matrix(intrinsics: CameraIntrinsics, roll_rad: float) -> np.ndarray:
+    """The 2x3 affine map from a de-rolled (level) pixel to the source pixel (see :func:`derotate_disparity`)."""
+    k = intrinsics
+    c, s = math.cos(roll_rad), math.sin(roll_rad)
+    return np.array([
+        [c, s * k.fx / k.fy, k.cx - c * k.cx - s * k.fx / k.fy * k.cy],
+        [-s * k.fy / k.fx, c, k.cy + s * k.fy / k.fx * k.cx - c * k.cy],
+    ])
+
+
 def derotate_disparity(disparity: np.ndarray, intrinsics: CameraIntrinsics, roll_rad: float) -> np.ndarray:
     """Rotate a disparity image about the principal point so that a camera roll is removed.
 
@@ -94,13 +104,7 @@ def derotate_disparity(disparity: np.ndarray, intrinsics: CameraIntrinsics, roll
     (nearest neighbour, NaN outside) but not rescaled. Output pixel ``(u', v')`` of the level
     camera takes the input pixel whose normalised coordinates are ``Rz(-roll)`` of its own.
     """
-    k = intrinsics
-    c, s = math.cos(roll_rad), math.sin(roll_rad)
-    # maps destination (level) pixel -> source pixel
-    M = np.array([
-        [c, s * k.fx / k.fy, k.cx - c * k.cx - s * k.fx / k.fy * k.cy],
-        [-s * k.fy / k.fx, c, k.cy + s * k.fy / k.fx * k.cx - c * k.cy],
-    ])
+    M = derotation_matrix(intrinsics, roll_rad)
     src = np.ascontiguousarray(disparity, dtype=np.float32)
     return cv2.warpAffine(src, M, (src.shape[1], src.shape[0]), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan"))

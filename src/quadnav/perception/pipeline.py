@@ -29,10 +29,10 @@ from quadnav.errors import InvalidInput
 from quadnav.geometry.transforms import make_transform, rpy_to_matrix
 from quadnav.perception import _kernels
 from quadnav.perception.cloud import MAX_PAN_RAD, check_frames
-from quadnav.perception.disparity import n_disparity_bins, v_disparity
+from quadnav.perception.disparity import n_disparity_bins
 from quadnav.perception.ground import (
     camera_roll_from_attitude,
-    derotate_disparity,
+    derotation_matrix,
     floor_mask_from_depth,
     floorless_depth,
     ground_from_vdisparity,
@@ -145,6 +145,9 @@ def _give_back(key: tuple, buf: Any) -> None:
     _SCRATCH.pool[key] = buf
 
 
+_NO_DISP = np.empty((0, 0), np.float32)  # depth_disparity_vdisp_kernel: histogram only
+
+
 def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, max_depth_m: float, step: float,
                  method: str, gk: dict[str, Any], timings: dict[str, float]) -> GroundPlane:
     """Disparity + v-disparity (one numba pass; de-rolled when needed), then the ground fit."""
@@ -152,22 +155,24 @@ def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, m
     fb = k.fx * k.baseline_m
     max_disp = fb / min_depth_m
     n_bins = n_disparity_bins(max_disp, step)
-    derotate = abs(roll_c) > 1e-9
-    dkey, hkey = ("disp", depth.shape if derotate else (0, 0)), ("hist", depth.shape[0], n_bins)
-    disp = _take(dkey, lambda: np.empty(dkey[1], np.float32))  # only written when it must be de-rolled
+    hkey = ("hist", depth.shape[0], n_bins)
     hist = _take(hkey, lambda: np.zeros((depth.shape[0], n_bins), np.int32))
-    n_valid, n_inf = _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins, disp,
-                                                           hist)
+    if abs(roll_c) > 1e-9:
+        # = v_disparity(derotate_disparity(disparity, k, roll_c)) without either image
+        n_valid, n_inf = _kernels.depth_vdisp_derotated_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins,
+                                                               derotation_matrix(k, roll_c), hist)
+    else:
+        n_valid, n_inf = _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins,
+                                                               _NO_DISP, hist)
     if n_inf:
+        hist.fill(0)
+        _give_back(hkey, hist)
         raise InvalidInput(f"depth contains {n_inf} infinite value(s) (invalid pixels must be NaN)")
     timings["_valid"] = timings.get("_valid", 0) + n_valid
     vd = hist
-    if derotate:
-        vd = v_disparity(derotate_disparity(disp, k, roll_c), step_px=step, max_disparity_px=max_disp)
     t1 = time.perf_counter()
     g = ground_from_vdisparity(vd, k, step_px=step, method=method, **gk)
     hist.fill(0)
-    _give_back(dkey, disp)
     _give_back(hkey, hist)
     timings["disparity"] += t1 - t0
     timings["ground"] += time.perf_counter() - t1
