@@ -139,7 +139,20 @@ def test_derotated_vdisparity_kernel_matches_warp_then_histogram(roll):
                                           np.zeros((k.height, n_bins), np.int32))
     want = v_disparity(derotate_disparity(disp, k, roll), step_px=0.25, max_disparity_px=fb / 0.35)
     got = np.zeros((k.height, n_bins), np.int32)
-    n_valid, n_inf = _kernels.depth_vdisp_derotated_kernel(depth, fb, 0.35, 10.0, 0.25, n_bins,
-                                                           derotation_matrix(k, roll), got)
+    bins = np.empty(k.shape, np.int32)
+    scratch = np.zeros(n_bins + 1, np.int32)
+    n_valid, n_inf = _kernels.depth_bins_kernel(depth, fb, 0.35, 10.0, 0.25, n_bins, True, bins)
+    _kernels.vdisp_from_bins_kernel(bins, n_bins, derotation_matrix(k, roll), got, scratch)
     np.testing.assert_array_equal(got, want)
+    assert not scratch.any()
     assert n_valid == int(((depth >= 0.35) & (depth <= 10.0)).sum()) and n_inf == 0
+    # without roll: the float64 disparities' histogram of depth_disparity_vdisp_kernel
+    depth[5, 7] = np.inf
+    want = np.zeros((k.height, n_bins), np.int32)
+    want_counts = _kernels.depth_disparity_vdisp_kernel(depth, fb, 0.35, 10.0, 0.25, n_bins,
+                                                        np.empty((0, 0), np.float32), want)
+    got[:] = 0
+    counts = _kernels.depth_bins_kernel(depth, fb, 0.35, 10.0, 0.25, n_bins, False, bins)
+    _kernels.vdisp_from_bins_kernel(bins, n_bins, np.empty((0, 0)), got, scratch)
+    np.testing.assert_array_equal(got, want)
+    assert counts == want_counts == (n_valid, 1)

@@ -99,53 +99,73 @@ def depth_disparity_vdisp_kernel(depth, fb, min_z, max_z, step, n_bins, disp_out
 
 
 @njit
-def depth_vdisp_derotated_kernel(depth, fb, min_z, max_z, step, n_bins, M, hist_out):
-    """V-disparity of the de-rolled disparity image straight from depth, one pass.
+def depth_bins_kernel(depth, fb, min_z, max_z, step, n_bins, disp32, bins):
+    """Depth -> v-disparity bin of every pixel, ``bins`` (H, W) int32; ``n_bins`` marks "no bin".
 
-    Equivalent to ``depth -> disparity (float32, NaN invalid)`` then
-    ``cv2.warpAffine(disp, M, INTER_NEAREST | WARP_INVERSE_MAP, NaN border)`` then
-    :func:`vdisparity_kernel`, without either image: each destination pixel takes the source
-    pixel ``rint(M @ (u, v, 1))`` in float64, which is what this OpenCV build's nearest-neighbour
-    warp picks (checked against it in the tests), so the histogram is the same. ``M`` is the
-    2x3 destination -> source map. Returns (number of depths within [min_z, max_z], number of
-    infinite depths), counted over the source image.
+    A depth within [min_z, max_z] has disparity ``d = fb / Z`` (rounded to float32 first with
+    ``disp32``, as a float32 disparity image holds it) and bin ``floor(d / step + 1/2)`` when that
+    is below ``n_bins``. Branch-free, so it vectorises. Returns (number of depths within
+    [min_z, max_z], number of infinite depths).
     """
     H, W = depth.shape
+    inv = 1.0 / step
+    nb = float(n_bins)
     n_valid = 0
     n_inf = 0
     for v in range(H):
+        row = depth[v]
+        brow = bins[v]
         for u in range(W):
-            z = depth[v, u]
-            if z >= min_z and z <= max_z:
-                n_valid += 1
-            elif z == np.inf or z == -np.inf:
-                n_inf += 1
-    au = np.empty(W)
-    bu = np.empty(W)
-    for u in range(W):
-        au[u] = M[0, 0] * u
-        bu[u] = M[1, 0] * u
-    inv = 1.0 / step
-    for v in range(H):
-        cx = M[0, 1] * v + M[0, 2]
-        cy = M[1, 1] * v + M[1, 2]
-        for u in range(W):
-            fx = np.rint(au[u] + cx)
-            fy = np.rint(bu[u] + cy)
-            if not (fx >= 0.0 and fx < W and fy >= 0.0 and fy < H):
-                continue  # the NaN border
-            sx = int(fx)
-            sy = int(fy)
-            z = depth[sy, sx]
-            if not (z >= min_z and z <= max_z):
-                continue
-            d = np.float32(fb / z)  # the disparity image is float32
-            if not (d > 0.0 and d < np.inf):
-                continue
-            k = int(math.floor(d * inv + 0.5))
-            if k < n_bins:
-                hist_out[v, k] += 1
+            z = row[u]
+            ok = z >= min_z and z <= max_z  # rejects NaN
+            n_valid += ok
+            n_inf += z == np.inf or z == -np.inf
+            d = fb / z
+            if disp32:
+                d = np.float64(np.float32(d))
+            kf = math.floor(d * inv + 0.5)
+            ok = ok and kf < nb
+            brow[u] = np.int32(kf if ok else nb)
     return n_valid, n_inf
+
+
+@njit
+def vdisp_from_bins_kernel(bins, n_bins, M, hist_out, scratch):
+    """V-disparity histogram (added into ``hist_out`` (H, n_bins)) of a bin image, optionally de-rolled.
+
+    With ``M`` (2, 3) each destination pixel takes the bin of the source pixel
+    ``rint(M @ (u, v, 1))`` in float64, which is the pixel this OpenCV build's nearest-neighbour
+    ``warpAffine(..., WARP_INVERSE_MAP)`` picks (checked against it in the tests), and nothing
+    outside the image (the NaN border); ``M`` of size 0 means no warp. ``scratch``
+    (n_bins + 1,) int32 is zero on entry and on return.
+    """
+    H, W = bins.shape
+    warp = M.size > 0
+    au = np.zeros(W)
+    bu = np.zeros(W)
+    if warp:
+        for u in range(W):
+            au[u] = M[0, 0] * u
+            bu[u] = M[1, 0] * u
+    for v in range(H):
+        if warp:
+            cx = M[0, 1] * v + M[0, 2]
+            cy = M[1, 1] * v + M[1, 2]
+            for u in range(W):
+                fx = np.rint(au[u] + cx)
+                fy = np.rint(bu[u] + cy)
+                inside = fx >= 0.0 and fx < W and fy >= 0.0 and fy < H
+                k = bins[int(fy), int(fx)] if inside else n_bins
+                scratch[k] += 1
+        else:
+            brow = bins[v]
+            for u in range(W):
+                scratch[brow[u]] += 1
+        row = hist_out[v]
+        for k in range(n_bins):
+            row[k] += scratch[k]
+            scratch[k] = 0
+        scratch[n_bins] = 0
 
 
 @njit
@@ -724,7 +744,11 @@ def _warmup() -> None:
     vdisparity_kernel(d, 0.25, 8, h)
     depth_disparity_vdisp_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.empty_like(d), h)
     depth_disparity_vdisp_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.empty((0, 0), np.float32), h)
-    depth_vdisp_derotated_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, np.eye(3)[:2].copy(), h)
+    b = np.zeros((4, 4), np.int32)
+    for d32 in (True, False):
+        depth_bins_kernel(d, 1.0, 0.1, 10.0, 0.25, 8, d32, b)
+    for M in (np.eye(3)[:2].copy(), np.empty((0, 0))):
+        vdisp_from_bins_kernel(b, 8, M, h, np.zeros(9, np.int32))
     D = np.zeros((2, 2, 2), np.int32)
     G = np.zeros((2, 2, 2), np.float32)
     Fc = np.zeros((2, 2, 2), np.int32)

@@ -145,7 +145,7 @@ def _give_back(key: tuple, buf: Any) -> None:
     _SCRATCH.pool[key] = buf
 
 
-_NO_DISP = np.empty((0, 0), np.float32)  # depth_disparity_vdisp_kernel: histogram only
+_NO_WARP = np.empty((0, 0))  # vdisp_from_bins_kernel: no de-rolling
 
 
 def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, max_depth_m: float, step: float,
@@ -155,17 +155,21 @@ def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, m
     fb = k.fx * k.baseline_m
     max_disp = fb / min_depth_m
     n_bins = n_disparity_bins(max_disp, step)
-    hkey = ("hist", depth.shape[0], n_bins)
+    hkey, bkey = ("hist", depth.shape[0], n_bins), ("bins", depth.shape)
     hist = _take(hkey, lambda: np.zeros((depth.shape[0], n_bins), np.int32))
-    if abs(roll_c) > 1e-9:
-        # = v_disparity(derotate_disparity(disparity, k, roll_c)) without either image
-        n_valid, n_inf = _kernels.depth_vdisp_derotated_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins,
-                                                               derotation_matrix(k, roll_c), hist)
-    else:
-        n_valid, n_inf = _kernels.depth_disparity_vdisp_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins,
-                                                               _NO_DISP, hist)
+    bins = _take(bkey, lambda: np.empty(depth.shape, np.int32))
+    derolled = abs(roll_c) > 1e-9
+    # = v_disparity(derotate_disparity(disparity, k, roll_c)) without either image (when rolled), or
+    # the histogram of the disparities fb / Z: one vectorised pass to bins, one histogram pass
+    n_valid, n_inf = _kernels.depth_bins_kernel(depth, fb, min_depth_m, max_depth_m, step, n_bins, derolled, bins)
+    if not n_inf:
+        skey = ("scratch", n_bins)
+        scratch = _take(skey, lambda: np.zeros(n_bins + 1, np.int32))  # zero again when the kernel returns
+        _kernels.vdisp_from_bins_kernel(bins, n_bins, derotation_matrix(k, roll_c) if derolled else _NO_WARP, hist,
+                                        scratch)
+        _give_back(skey, scratch)
+    _give_back(bkey, bins)
     if n_inf:
-        hist.fill(0)
         _give_back(hkey, hist)
         raise InvalidInput(f"depth contains {n_inf} infinite value(s) (invalid pixels must be NaN)")
     timings["_valid"] = timings.get("_valid", 0) + n_valid
