@@ -121,7 +121,9 @@ def test_fused_depth_kernel_matches_the_stages():
             _kernels.accumulate_depth_kernel(depth, xn, yn, stride, 0.35, 10.0, f.T_body_camera, True, g.slope,
                                              g.intercept, k.cy, k.fy, math.cos(roll), math.sin(roll),
                                              g.camera_height_m, g.camera_height_m / fb, 0.03, 0.01, o[0], o[1], o[2],
-                                             spec.voxel_size, D, G, Fc)
+                                             spec.voxel_size, D, G, Fc,
+                                             np.empty(depth[::stride, ::stride].shape, np.int32),
+                                             np.empty(depth[::stride, ::stride].shape, np.float32))
             fm = floor_mask_from_depth(depth, g, k, roll_rad=roll)
             cloud, pix = depth_to_points(depth, k, T_body_camera=f.T_body_camera, stride=stride, min_depth_m=0.35,
                                          max_depth_m=10.0, return_pixels=True)

@@ -204,24 +204,12 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
 
 
 @njit
-def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
-                            has_floor, f_slope, f_icpt, cy, fy, cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m,
-                            ox, oy, oz, w, D, G, Fc):
-    """Fused depth -> optical point -> body point -> voxel accumulation for one view.
-
-    Equivalent to ``floor_mask_from_depth`` + ``depth_to_points`` + :func:`accumulate_points_kernel`
-    without materialising the cloud. ``xn_cols[u] = (u - cx) / fx`` and
-    ``yn_rows[v] = (v - cy) / fy`` are the normalised pixel coordinates. The floor test uses
-    the ground line ``d_f(v') = f_slope * v' + f_icpt`` in the de-rolled row coordinate
-    ``v' = cy + fy * (sin_r * xn + cos_r * yn)`` and the height above the floor
-    ``h_cam - z * (d_f * h_over_fb)`` with ``h_over_fb = h_cam / (fx B)``.
-    """
+def _depth_voxel_codes(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
+                       has_floor, f_slope, f_icpt, cy, fy, cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m,
+                       ox, oy, oz, w, nz, nx, ny, code, zs):
+    """First pass of :func:`accumulate_depth_kernel`, branch-free so that it vectorises: every
+    (strided) pixel's ``2 * voxel + floor`` (-1 when invalid or outside the grid) and body z."""
     H, W = depth.shape
-    nz, nx, ny = D.shape  # z-first layout (see accumulate_points_kernel)
-    # flat views: one index computation per point instead of three wrapped 3-D indexings
-    Df = D.reshape(D.size)
-    Gf = G.reshape(G.size)
-    Ff = Fc.reshape(Fc.size)
     inv = 1.0 / w
     fnx = float(nx)
     fny = float(ny)
@@ -238,13 +226,16 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
     t0 = T[0, 3]
     t1 = T[1, 3]
     t2 = T[2, 3]
-    for v in range(0, H, stride):
+    for a in range(code.shape[0]):
+        v = a * stride
         yn = yn_rows[v]
         row = depth[v]
-        for u in range(0, W, stride):
+        crow = code[a]
+        zrow = zs[a]
+        for b in range(code.shape[1]):
+            u = b * stride
             z = row[u]
-            if not (z >= min_z and z <= max_z):
-                continue
+            ok = z >= min_z and z <= max_z  # rejects NaN
             xn = xn_cols[u]
             # float64 arithmetic, float32 result: the same values as depth_to_points
             x = xn * z
@@ -255,19 +246,61 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
             fi = (bx - ox) * inv
             fj = (by - oy) * inv
             fk = (bz - oz) * inv
-            if not (fi >= 0.0 and fj >= 0.0 and fk >= 0.0 and fi < fnx and fj < fny and fk < fnz):
+            ok = ok and fi >= 0.0 and fj >= 0.0 and fk >= 0.0 and fi < fnx and fj < fny and fk < fnz
+            # the floor test of floor_mask_from_depth (as written there)
+            vr = cy + fy * (sin_r * xn + cos_r * yn)
+            df = f_slope * vr + f_icpt
+            hgt = h_cam - z * (df * h_over_fb)
+            fl = has_floor and df > 0.0 and abs(hgt) <= tol_m + tol_per_m * z
+            ii = int(fi) if ok else 0
+            jj = int(fj) if ok else 0
+            kk = int(fk) if ok else 0
+            crow[b] = 2 * ((kk * nx + ii) * ny + jj) + fl if ok else -1
+            zrow[b] = bz
+
+
+@njit
+def _scatter_voxel_codes(code, zs, D, G, Fc):
+    """Second pass of :func:`accumulate_depth_kernel`: the voxel updates."""
+    Df = D.reshape(D.size)
+    Gf = G.reshape(G.size)
+    Ff = Fc.reshape(Fc.size)
+    for a in range(code.shape[0]):
+        crow = code[a]
+        zrow = zs[a]
+        for b in range(code.shape[1]):
+            c = crow[b]
+            if c < 0:
                 continue
-            idx = (int(fk) * nx + int(fi)) * ny + int(fj)
+            idx = c >> 1
             Df[idx] += 1
+            bz = zrow[b]
             if bz > Gf[idx]:
                 Gf[idx] = bz
-            if has_floor:
-                vr = cy + fy * (sin_r * xn + cos_r * yn)
-                df = f_slope * vr + f_icpt
-                if df > 0.0:
-                    hgt = h_cam - z * (df * h_over_fb)
-                    if abs(hgt) <= tol_m + tol_per_m * z:
-                        Ff[idx] += 1
+            Ff[idx] += c & 1
+
+
+@njit
+def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
+                            has_floor, f_slope, f_icpt, cy, fy, cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m,
+                            ox, oy, oz, w, D, G, Fc, code, zs):
+    """Fused depth -> optical point -> body point -> voxel accumulation for one view.
+
+    Equivalent to ``floor_mask_from_depth`` + ``depth_to_points`` + :func:`accumulate_points_kernel`
+    without materialising the cloud. ``xn_cols[u] = (u - cx) / fx`` and
+    ``yn_rows[v] = (v - cy) / fy`` are the normalised pixel coordinates. The floor test uses
+    the ground line ``d_f(v') = f_slope * v' + f_icpt`` in the de-rolled row coordinate
+    ``v' = cy + fy * (sin_r * xn + cos_r * yn)`` and the height above the floor
+    ``h_cam - z * (d_f * h_over_fb)`` with ``h_over_fb = h_cam / (fx B)``.
+
+    Two passes: a vectorised one computes every pixel's voxel, floor flag and height into the
+    scratch ``code`` (int32) and ``zs`` (float32), both shaped like ``depth[::stride, ::stride]``;
+    a scalar one applies the updates (twice as fast as one branchy pass).
+    """
+    nz, nx, ny = D.shape  # z-first layout (see accumulate_points_kernel)
+    _depth_voxel_codes(depth, xn_cols, yn_rows, stride, min_z, max_z, T, has_floor, f_slope, f_icpt, cy, fy,
+                       cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m, ox, oy, oz, w, nz, nx, ny, code, zs)
+    _scatter_voxel_codes(code, zs, D, G, Fc)
 
 
 @njit
@@ -755,7 +788,8 @@ def _warmup() -> None:
     accumulate_points_kernel(np.zeros((1, 3), np.float32), np.zeros(1, np.uint8), 0.0, 0.0, 0.0, 1.0, D, G, Fc)
     xn = np.zeros(4)
     accumulate_depth_kernel(d, xn, xn, 1, 0.1, 10.0, np.eye(4), True, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0,
-                            1.0, 0.1, 0.01, 0.0, 0.0, 0.0, 1.0, D, G, Fc)
+                            1.0, 0.1, 0.01, 0.0, 0.0, 0.0, 1.0, D, G, Fc, np.empty((4, 4), np.int32),
+                            np.empty((4, 4), np.float32))
     occupancy_heightmap_kernel(D, G, Fc, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, False,
                                np.zeros((2, 2, 2), np.bool_), np.zeros((2, 2), np.float32),
                                np.zeros((2, 2), np.int32), False)

@@ -315,10 +315,13 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         else:
             f_s, f_i, h_c = 0.0, 0.0, 1.0
         xn, yn = normalized_coords(k)
+        ckey = ("codes", len(range(0, depth.shape[0], stride)), len(range(0, depth.shape[1], stride)))
+        code, zs = _take(ckey, lambda c=ckey: (np.empty(c[1:], np.int32), np.empty(c[1:], np.float32)))
         _kernels.accumulate_depth_kernel(depth, xn, yn, int(stride), min_depth_m, max_depth_m,
                                          np.ascontiguousarray(T), bool(ground.found), f_s, f_i, k.cy, k.fy,
                                          math.cos(roll_c), math.sin(roll_c), h_c, h_c / fb, floor_tolerance_m,
-                                         floor_tolerance_per_m, o[0], o[1], o[2], spec.voxel_size, D, G, Fc)
+                                         floor_tolerance_per_m, o[0], o[1], o[2], spec.voxel_size, D, G, Fc, code, zs)
+        _give_back(ckey, (code, zs))
         timings["voxels"] += time.perf_counter() - t0
         if return_floorless:
             m = floor_mask_from_depth(depth, ground, k, tolerance_m=floor_tolerance_m,
