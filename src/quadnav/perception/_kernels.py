@@ -204,12 +204,12 @@ def accumulate_points_kernel(points, floor, ox, oy, oz, w, D, G, Fc):
 
 
 @njit
-def _depth_voxel_codes(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
+def _depth_voxel_codes(depth, xn_cols, yn_rows, min_z, max_z, T,
                        has_floor, f_slope, f_icpt, cy, fy, cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m,
                        ox, oy, oz, w, nz, nx, ny, code, zs):
     """First pass of :func:`accumulate_depth_kernel`, branch-free so that it vectorises: every
-    (strided) pixel's ``2 * voxel + floor`` (-1 when invalid or outside the grid) and body z."""
-    H, W = depth.shape
+    pixel's ``2 * voxel + floor`` (-1 when invalid or outside the grid) and body z (``depth``,
+    ``xn_cols``, ``yn_rows`` already strided)."""
     inv = 1.0 / w
     fnx = float(nx)
     fny = float(ny)
@@ -227,16 +227,14 @@ def _depth_voxel_codes(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
     t1 = T[1, 3]
     t2 = T[2, 3]
     for a in range(code.shape[0]):
-        v = a * stride
-        yn = yn_rows[v]
-        row = depth[v]
+        yn = yn_rows[a]
+        row = depth[a]
         crow = code[a]
         zrow = zs[a]
         for b in range(code.shape[1]):
-            u = b * stride
-            z = row[u]
+            z = row[b]
             ok = z >= min_z and z <= max_z  # rejects NaN
-            xn = xn_cols[u]
+            xn = xn_cols[b]
             # float64 arithmetic, float32 result: the same values as depth_to_points
             x = xn * z
             y = yn * z
@@ -298,8 +296,13 @@ def accumulate_depth_kernel(depth, xn_cols, yn_rows, stride, min_z, max_z, T,
     a scalar one applies the updates (twice as fast as one branchy pass).
     """
     nz, nx, ny = D.shape  # z-first layout (see accumulate_points_kernel)
-    _depth_voxel_codes(depth, xn_cols, yn_rows, stride, min_z, max_z, T, has_floor, f_slope, f_icpt, cy, fy,
-                       cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m, ox, oy, oz, w, nz, nx, ny, code, zs)
+    if stride == 1:  # contiguous rows: this is the case that vectorises
+        _depth_voxel_codes(depth, xn_cols, yn_rows, min_z, max_z, T, has_floor, f_slope, f_icpt, cy, fy,
+                           cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m, ox, oy, oz, w, nz, nx, ny, code, zs)
+    else:
+        _depth_voxel_codes(depth[::stride, ::stride], xn_cols[::stride], yn_rows[::stride], min_z, max_z, T,
+                           has_floor, f_slope, f_icpt, cy, fy, cos_r, sin_r, h_cam, h_over_fb, tol_m, tol_per_m,
+                           ox, oy, oz, w, nz, nx, ny, code, zs)
     _scatter_voxel_codes(code, zs, D, G, Fc)
 
 
