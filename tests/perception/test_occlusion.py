@@ -138,3 +138,22 @@ def test_sweep_geometry_matches_numpy_reference(shape, res, origin, sensor):
             outs.append((sh, ss))
         np.testing.assert_array_equal(outs[0][0], outs[1][0])
         np.testing.assert_array_equal(outs[0][1], outs[1][1])
+
+
+def test_sweep_geometry_reuses_the_last_order_exactly():
+    """The previous scan's orders only speed the sort up: any sensor, near or far from the last one."""
+    from occlusion_reference import sweep_geometry_reference
+
+    from quadnav.perception.occlusion import _cell_geometry_reference, _sweep_geometry
+
+    shape, res, origin = (40, 30), 0.1, (-2.0, -1.5)
+    for sensor in [(0.1, 0.0), (0.1000001, -0.0000003), (1.7, 1.2), (-2.5, 0.3), (0.1, 0.0)]:
+        got = _sweep_geometry(shape, res, origin, sensor)
+        want = sweep_geometry_reference(shape, res, origin, sensor)
+        theta = _cell_geometry_reference(shape, res, origin, sensor)[1].ravel()
+        r = want["r"].ravel()
+        assert np.all(np.diff(theta[np.argsort(got["leaf"])]) >= 0)
+        np.testing.assert_array_equal(np.sort(theta)[got["leaf"]], theta)
+        assert np.all(np.diff(r[got["order"]]) >= 0)
+        for k in ("lo1", "hi1", "lo2", "hi2"):
+            np.testing.assert_array_equal(got[k], want[k], err_msg=k)

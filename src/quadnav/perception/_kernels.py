@@ -425,24 +425,31 @@ def band_wls_kernel(hist, step, slope, icpt, band, v_min):
 
 
 @njit
+def _wrap_pi(a):
+    """numpy's ``(a + pi) % (2 pi) - pi`` for ``a`` in [-2 pi, 2 pi] (a difference of two
+    arctan2 values), bit for bit and without fmod: ``x = a + pi`` lies in [-pi, 3 pi], where
+    Python's modulo is ``x + 2 pi`` (x < 0, the same rounded addition numpy makes),
+    ``x - 2 pi`` (x >= 2 pi, exact by Sterbenz's lemma, as fmod is) or ``x``."""
+    two_pi = 2 * np.pi
+    x = a + np.pi
+    m = x - two_pi if x >= two_pi else (x + two_pi if x < 0.0 else x)
+    return m - np.pi
+
+
+@njit
 def bearing_span_kernel(theta, c0, c1, c2, c3, lo, hi):
     """Angular span of every cell: the min / max over its corners' bearings ``c0..c3`` relative to
     its centre bearing ``theta``, wrapped to [-pi, pi) as numpy's ``(a + pi) % (2 pi) - pi``
-    (the same IEEE operations, so the same bits), returned as absolute ``theta + min`` /
-    ``theta + max`` (flat arrays)."""
-    pi = np.pi
-    two_pi = 2 * np.pi
+    (:func:`_wrap_pi`, the same bits), returned as absolute ``theta + min`` / ``theta + max``
+    (flat arrays)."""
     for c in range(theta.shape[0]):
         t = theta[c]
-        mn = np.inf
-        mx = -np.inf
-        for q in range(4):
-            b = c0[c] if q == 0 else c1[c] if q == 1 else c2[c] if q == 2 else c3[c]
-            a = ((b - t) + pi) % two_pi - pi
-            mn = min(mn, a)
-            mx = max(mx, a)
-        lo[c] = t + mn
-        hi[c] = t + mx
+        a0 = _wrap_pi(c0[c] - t)
+        a1 = _wrap_pi(c1[c] - t)
+        a2 = _wrap_pi(c2[c] - t)
+        a3 = _wrap_pi(c3[c] - t)
+        lo[c] = t + min(min(min(min(np.inf, a0), a1), a2), a3)
+        hi[c] = t + max(max(max(max(-np.inf, a0), a1), a2), a3)
 
 
 @njit

@@ -88,6 +88,20 @@ def _cell_geometry_reference(shape: tuple[int, int], resolution: float, origin: 
     return r, theta, theta + lo, theta + hi, contains
 
 
+#: The bearing and range orders of the last geometry per map layout: the levelled sensor moves by
+#: a fraction of a millimetre between scans, so they are nearly right for the next one.
+_LAST_ORDERS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _resort(values: np.ndarray, hint: np.ndarray | None) -> np.ndarray:
+    """Indices that sort ``values``: timsort of ``values[hint]`` (nearly sorted: about linear
+    time) when a previous order is given, else a plain argsort. Which order ties get does not
+    matter to the sweep (see the comment in :func:`_sweep_geometry`)."""
+    if hint is None or hint.shape != values.shape:
+        return np.argsort(values).astype(np.int64)
+    return hint[np.argsort(values[hint], kind="stable")]
+
+
 @functools.lru_cache(maxsize=16)
 def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
                     sensor_xy: tuple[float, float]) -> dict[str, np.ndarray]:
@@ -98,7 +112,9 @@ def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[flo
     # Any sort will do (twice as fast as a stable one): cells of equal bearing are all inside or
     # all outside every span, and cells of equal range are all queried before any is inserted,
     # so the order among ties changes no result.
-    sort_b = np.argsort(flat_theta)
+    key = (shape, resolution, origin)
+    prev = _LAST_ORDERS.get(key)
+    sort_b = _resort(flat_theta, None if prev is None else prev[0])
     bearings = flat_theta[sort_b]
     n = flat_theta.size
     leaf = np.empty(n, np.int64)
@@ -119,7 +135,8 @@ def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[flo
     lo2[whi] = 0
     hi2[whi] = np.searchsorted(bearings, hi_f[whi] - 2 * np.pi, "right") - 1
     rf = np.ascontiguousarray(r.ravel())
-    order = np.argsort(rf).astype(np.int64)
+    order = _resort(rf, None if prev is None else prev[1])
+    _LAST_ORDERS[key] = (sort_b, order)
     size = 1
     while size < n:
         size *= 2
