@@ -607,7 +607,7 @@ def xyz_lab_kernel(xyz, cbrt_xyz, ratio, out):
 
 
 @njit
-def slic_kernel(image, segments, step_y, step_x, spatial_weight, max_num_iter, labels, distance, counts, xs):
+def slic_kernel(image, segments, step_y, step_x, spatial_weight, max_num_iter, labels, distance, counts, xs, dx2):
     """k-means in (y, x, colour) of a 2-D image: ``skimage.segmentation._slic._slic_cython``.
 
     The same loops and the same floating-point operations in the same order as scikit-image's
@@ -615,7 +615,8 @@ def slic_kernel(image, segments, step_y, step_x, spatial_weight, max_num_iter, l
     ``start_label=0``), so the labels are the same. ``image`` is planar (3, h, w) (scaled
     Lab); ``segments`` (n, 6) holds ``[z, y, x, c0, c1, c2]`` per centre (z is always 0) and is
     updated in place; ``labels`` (h, w) intp receives the label of every pixel (-1 where none);
-    ``distance`` (h, w) float64 and ``counts`` (n,) intp are scratch; ``xs`` = arange(w) float64.
+    ``distance`` (h, w) float64, ``counts`` (n,) intp and ``dx2`` (w,) float64 are scratch;
+    ``xs`` = arange(w) float64.
     """
     _, h, w = image.shape
     n = segments.shape[0]
@@ -646,6 +647,10 @@ def slic_kernel(image, segments, step_y, step_x, spatial_weight, max_num_iter, l
             c2 = segments[k, 5]
             n_changed = 0
             xr = xs[x_min:x_max]
+            d2 = dx2[:nx]
+            for i in range(nx):
+                dx = 1.0 * (cx - xr[i])
+                d2[i] = dx * dx
             for y in range(y_min, y_max):
                 dy = 1.0 * (cy - y)
                 dy *= dy
@@ -657,9 +662,7 @@ def slic_kernel(image, segments, step_y, step_x, spatial_weight, max_num_iter, l
                 i1 = image[1, y, x_min:x_max]
                 i2 = image[2, y, x_min:x_max]
                 for i in range(nx):
-                    dx = 1.0 * (cx - xr[i])
-                    dx *= dx
-                    dist = (dzy + dx) * spatial_weight
+                    dist = (dzy + d2[i]) * spatial_weight
                     t = i0[i] - c0
                     dc = 0.0 + t * t
                     t = i1[i] - c1
@@ -759,23 +762,25 @@ def superpixel_fill_kernel(depth, labels, lab_scale, n_labels, replace, sums, co
     for k in range(n_labels):
         sums[k] = 0.0
         counts[k] = 0
+    cols = np.empty(W, np.int64)  # u // lab_scale, without a division per pixel
+    for u in range(W):
+        cols[u] = u // lab_scale
     for v in range(H):
         lr = labels[v // lab_scale]
         for u in range(W):
             z = depth[v, u]
             if z > 0.0 and z < np.inf:
-                k = lr[u // lab_scale]
+                k = lr[cols[u]]
                 sums[k] += z
                 counts[k] += 1
-    nan = np.float32(np.nan)
+    for k in range(n_labels):  # the means, float64 until stored
+        sums[k] = sums[k] / counts[k] if counts[k] > 0 else np.nan
     for v in range(H):
         lr = labels[v // lab_scale]
         for u in range(W):
             z = depth[v, u]
             if replace or not (z > 0.0 and z < np.inf):
-                k = lr[u // lab_scale]
-                c = counts[k]
-                out[v, u] = np.float32(sums[k] / c) if c > 0 else nan
+                out[v, u] = np.float32(sums[lr[cols[u]]])
             else:
                 out[v, u] = z
 
@@ -819,6 +824,7 @@ def _warmup() -> None:
     matvec3_kernel(np.zeros((2, 3)), np.eye(3), True, np.zeros((2, 3)))
     matvec3_kernel(np.zeros((2, 3)), np.eye(3), False, np.zeros((2, 3)))
     lbl = np.zeros((4, 4), np.intp)
-    slic_kernel(lab, np.zeros((1, 6)), 2, 2, 0.25, 2, lbl, np.zeros((4, 4)), np.zeros(1, np.intp), np.arange(4.0))
+    slic_kernel(lab, np.zeros((1, 6)), 2, 2, 0.25, 2, lbl, np.zeros((4, 4)), np.zeros(1, np.intp), np.arange(4.0),
+                np.zeros(4))
     enforce_connectivity_kernel(lbl, 1, 16, np.zeros((4, 4), np.intp), np.zeros((16, 2), np.intp))
     superpixel_fill_kernel(d, lbl.astype(np.int32), 1, 1, False, np.zeros(1), np.zeros(1, np.int64), np.empty_like(d))

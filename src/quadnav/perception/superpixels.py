@@ -91,7 +91,7 @@ def slic_numba(rgb: np.ndarray, *, n_segments: int = 100, compactness: float = 1
     steps = [int(sl.step if sl.step is not None else 1) for sl in regular_grid((1, h, w), n)]
     labels = np.empty((h, w), np.intp)
     _kernels.slic_kernel(lab, segments, steps[1], steps[2], spatial_weight, int(max_num_iter), labels,
-                         np.empty((h, w)), np.empty(n, np.intp), np.arange(w, dtype=np.float64))
+                         np.empty((h, w)), np.empty(n, np.intp), np.arange(w, dtype=np.float64), np.empty(w))
     if not enforce_connectivity:
         return labels
     size = h * w / n
