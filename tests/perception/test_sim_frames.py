@@ -59,3 +59,31 @@ def test_single_box_world_gives_a_usable_map():
     # the free floor in front of the robot is walkable and flat
     free = (X > 0.5) & (X < c[0] - b.size[0] / 2 - 0.15) & (np.abs(Y) < 0.3)
     assert hm["walkable"][free].all() and np.abs(hm["elevation"][free]).max() < 0.02
+
+
+def test_pipeline_equals_the_stage_by_stage_chain_on_navigator_scans():
+    """Perception (fused kernels, numba SLIC) == the public stages one after the other (OpenCV warp,
+    scikit-image SLIC, materialised clouds), on scans the Navigator takes: levelled by the IMU,
+    with ToF, colour and a view whose poor ground fit runs the SLIC fallback."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from stages_reference import perceive_by_stages
+
+    import bench_perception_scan as scan
+
+    per = scan._perception()
+    slic = 0
+    for s in scan.scans(quick=True):
+        res = per(s["frames"], tof=s["tof"], roll_rad=s["roll_rad"], pitch_rad=s["pitch_rad"])
+        hm, grounds, used = perceive_by_stages(s["frames"], tof=s["tof"], roll_rad=s["roll_rad"],
+                                               pitch_rad=s["pitch_rad"], **per.settings)
+        slic += res.timings["superpixels"] > 0
+        assert tuple(used) == res.used_superpixels
+        assert [(g.slope, g.intercept, g.quality) for g in grounds] == \
+            [(g.slope, g.intercept, g.quality) for g in res.grounds]
+        assert set(hm.layers) == set(res.heightmap.layers)
+        for name in hm.layers:
+            np.testing.assert_array_equal(res.heightmap[name], hm[name], err_msg=name)
+    assert slic >= 1  # the second scene faces a box: its ground fit is poor in one view

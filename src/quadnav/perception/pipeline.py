@@ -428,3 +428,9 @@ def _warmup() -> None:
         perceive([frame], occlusion=occ, superpixels="never", grid_size_m=2.0,
                  tof=(RangeReading(0.2, "ok"), T), roll_rad=0.01, pitch_rad=0.0)
     perceive([frame], superpixels="never", grid_size_m=2.0, return_voxels=True)
+    # the SLIC fallback on a read-only colour frame (numba compiles read-only arrays separately)
+    color = np.zeros(depth.shape + (3,), np.uint8)
+    color[..., 1] = np.linspace(60, 200, k.width).astype(np.uint8)[None, :]
+    for ds in (1, 2):
+        perceive([DepthFrame(depth, k, T, color=color)], superpixels="always", slic_n_segments=12, slic_downscale=ds,
+                 grid_size_m=2.0, roll_rad=0.01, pitch_rad=0.0)
