@@ -15,7 +15,8 @@ step (Lab conversion, grid seeds, k-means, connectivity), so the labels are scik
 from __future__ import annotations
 
 import functools
-from typing import Literal
+import threading
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -59,13 +60,28 @@ def _matmul_fused() -> bool:
     return fused <= int((out != ref).sum())
 
 
-def rgb_to_lab(rgb: np.ndarray, ratio: float = 1.0) -> np.ndarray:
+# Per-thread scratch buffers (fresh megabyte arrays cost page faults comparable to the kernels).
+_SCRATCH = threading.local()
+
+
+def _scratch(name: str, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+    pool = getattr(_SCRATCH, "pool", None)
+    if pool is None:
+        pool = _SCRATCH.pool = {}
+    key = (name, shape, np.dtype(dtype).str)
+    buf = pool.get(key)
+    if buf is None:
+        buf = pool[key] = np.empty(shape, dtype)
+    return buf
+
+
+def rgb_to_lab(rgb: np.ndarray, ratio: float = 1.0, *, out: np.ndarray | None = None) -> np.ndarray:
     """``skimage.color.rgb2lab`` of slic()'s [0, 1]-rescaled image, times ``ratio``, planar (3, h, w)."""
     h, w = rgb.shape[:2]
-    xyz = np.empty((3, h, w))
+    xyz = _scratch("xyz", (3, h, w), np.float64)
     _kernels.rgb_xyz_kernel(np.ascontiguousarray(rgb), _gamma_lut(rgb), _matmul_fused(), xyz)
-    lab = np.empty((3, h, w))
-    _kernels.xyz_lab_kernel(xyz, np.cbrt(xyz), float(ratio), lab)
+    lab = np.empty((3, h, w)) if out is None else out
+    _kernels.xyz_lab_kernel(xyz, np.cbrt(xyz, out=_scratch("cbrt", (3, h, w), np.float64)), float(ratio), lab)
     return lab
 
 
@@ -76,22 +92,23 @@ def slic_numba(rgb: np.ndarray, *, n_segments: int = 100, compactness: float = 1
     no SLIC-zero) as numba kernels; the same labels, as intp (h, w)."""
     h, w = rgb.shape[:2]
     rgb = np.ascontiguousarray(rgb)
-    lab = rgb_to_lab(rgb, 1.0 / compactness)
+    lab = rgb_to_lab(rgb, 1.0 / compactness, out=_scratch("lab", (3, h, w), np.float64))
     # skimage.segmentation.slic_superpixels._get_grid_centroids on the (1, h, w) volume
     slices = regular_grid((1, h, w), n_segments)
-    grid_z, grid_y, grid_x = np.mgrid[:1, :h, :w]
-    segments = np.zeros((grid_z[slices].size, 6))
-    segments[:, 0] = grid_z[slices].ravel()
-    segments[:, 1] = grid_y[slices].ravel()
-    segments[:, 2] = grid_x[slices].ravel()
+    ys = np.arange(h)[slices[1]]
+    xs = np.arange(w)[slices[2]]
+    segments = np.zeros((ys.size * xs.size, 6))  # z = 0; (y, x) in raster order, as mgrid[slices].ravel()
+    segments[:, 1] = np.repeat(ys, xs.size)
+    segments[:, 2] = np.tile(xs, ys.size)
     step = np.float32(max(float(sl.step) if sl.step is not None else 1.0 for sl in slices))  # a C float
     spatial_weight = 1.0 / float(step * step)
     n = segments.shape[0]
     # the Cython kernel's search windows come from the grid of the seeds it actually got
     steps = [int(sl.step if sl.step is not None else 1) for sl in regular_grid((1, h, w), n)]
-    labels = np.empty((h, w), np.intp)
+    labels = np.empty((h, w), np.intp) if not enforce_connectivity else _scratch("labels", (h, w), np.intp)
     _kernels.slic_kernel(lab, segments, steps[1], steps[2], spatial_weight, int(max_num_iter), labels,
-                         np.empty((h, w)), np.empty(n, np.intp), np.arange(w, dtype=np.float64), np.empty(w))
+                         _scratch("distance", (h, w), np.float64), np.empty(n, np.intp),
+                         np.arange(w, dtype=np.float64), np.empty(w))
     if not enforce_connectivity:
         return labels
     size = h * w / n
