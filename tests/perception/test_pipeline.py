@@ -247,3 +247,16 @@ def test_any_box_in_view_is_mapped_where_it_is(x0, y0, side, height):
     assert seen.any() and np.all(np.abs(e[seen] - height) < 0.01)
     raised = hm["observed"] & ~hm["shadowed"] & (e > 0.02)
     assert not (raised & ~footprint(hm, b, grow=1)).any()
+
+
+def test_threads_give_the_same_map():
+    boxes = [(1.0, 1.3, -0.2, 0.2, FLOOR_Z, FLOOR_Z + 0.1), (1.6, 2.0, -1.2, -0.9, FLOOR_Z, FLOOR_Z + 0.3)]
+    frames = robot_frames(boxes, noise=True, color=True)
+    a = perceive(frames, superpixels="always", roll_rad=0.01, pitch_rad=-0.02)
+    b = perceive(frames, superpixels="always", roll_rad=0.01, pitch_rad=-0.02, threads=3)
+    assert a.grounds == b.grounds
+    for name in a.heightmap.layers:
+        np.testing.assert_array_equal(a.heightmap[name], b.heightmap[name], err_msg=name)
+    assert Perception(threads=2)(frames).heightmap.shape == a.heightmap.shape
+    with pytest.raises(InvalidInput, match="threads"):
+        perceive(frames, threads=0)

@@ -18,6 +18,7 @@ import math
 import threading
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -146,6 +147,16 @@ def _give_back(key: tuple, buf: Any) -> None:
 
 
 _NO_WARP = np.empty((0, 0))  # vdisp_from_bins_kernel: no de-rolling
+_EXECUTORS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _executor(threads: int) -> ThreadPoolExecutor:
+    """The worker pool for ``threads`` > 1 (created once per size; its threads keep their scratch)."""
+    ex = _EXECUTORS.get(threads)
+    if ex is None:
+        ex = _EXECUTORS.setdefault(threads, ThreadPoolExecutor(max_workers=threads,
+                                                               thread_name_prefix="quadnav-perception"))
+    return ex
 
 
 def _view_ground(depth: np.ndarray, k: Any, roll_c: float, min_depth_m: float, max_depth_m: float, step: float,
@@ -197,7 +208,7 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
              tof: Any = None, roll_rad: float | None = None, pitch_rad: float | None = None,
              center_xy: tuple[float, float] = (0.0, 0.0), max_pan_rad: float = MAX_PAN_RAD,
              return_floorless: bool = False, return_voxels: bool = False,
-             ground_kwargs: dict[str, Any] | None = None) -> PerceptionResult:
+             ground_kwargs: dict[str, Any] | None = None, threads: int = 1) -> PerceptionResult:
     """Depth frames of any number of pan angles -> a 2.5D height map (paper 4.3-4.4).
 
     Parameters
@@ -247,6 +258,10 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         scratch buffers and ``result.voxels`` is None.
     ground_kwargs : dict, optional
         Extra keyword arguments for :func:`~quadnav.perception.ground.ground_from_vdisparity`.
+    threads : int
+        Worker threads for the views' ground fits and SLIC fallbacks (the kernels release the GIL);
+        1 (default) runs them in the calling thread. The map is the same either way; the stage
+        timings are then summed over the threads.
 
     Returns
     -------
@@ -264,6 +279,9 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         raise InvalidInput(f"need 0 < min_depth_m < max_depth_m, got {min_depth_m}, {max_depth_m}")
     if int(stride) != stride or stride < 1:
         raise InvalidInput(f"stride must be a positive integer, got {stride}")
+    if int(threads) != threads or threads < 1:
+        raise InvalidInput(f"threads must be a positive integer, got {threads}")
+    threads = int(threads)
     if not (disparity_step_px > 0):
         raise InvalidInput(f"disparity_step_px must be positive, got {disparity_step_px}")
     if occlusion not in ("polar", "ray", "none"):
@@ -285,15 +303,18 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
     used_sp: list[bool] = []
     floorless: list[np.ndarray] = []
     cam_xyz = []
-    for frame in frames:
+    lock = threading.Lock()
+
+    def one_view(frame: DepthFrame) -> tuple[GroundPlane, bool, np.ndarray | None, np.ndarray, dict[str, float]]:
+        """Ground fit (and SLIC by policy) of one view, then its accumulation into the shared grids."""
+        tv = {name: 0.0 for name in timings}
         k = frame.intrinsics
         fb = k.fx * k.baseline_m
         T = T_level_body @ frame.T_body_camera
-        cam_xyz.append(T[:3, 3])
         roll_c = camera_roll_from_attitude(frame.T_body_camera, r_att, p_att) if level else 0.0
 
-        def ground_of(z: np.ndarray, method: str, k=k, roll_c=roll_c) -> GroundPlane:
-            return _view_ground(z, k, roll_c, min_depth_m, max_depth_m, disparity_step_px, method, gk, timings)
+        def ground_of(z: np.ndarray, method: str) -> GroundPlane:
+            return _view_ground(z, k, roll_c, min_depth_m, max_depth_m, disparity_step_px, method, gk, tv)
 
         depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
         ground = ground_of(depth, "hough")
@@ -303,12 +324,10 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
             t0 = time.perf_counter()
             filled = superpixel_fill(depth, frame.color, n_segments=slic_n_segments, compactness=slic_compactness,
                                      downscale=slic_downscale)
-            timings["superpixels"] += time.perf_counter() - t0
+            tv["superpixels"] += time.perf_counter() - t0
             g2 = ground_of(filled, "hough+slic")
             if superpixels == "always" or (g2.found and (not ground.found or g2.quality > ground.quality)):
                 depth, ground, sp = filled, g2, True
-        grounds.append(ground)
-        used_sp.append(sp)
         t0 = time.perf_counter()
         if ground.found:
             f_s, f_i, h_c = ground.slope, ground.intercept, ground.camera_height_m
@@ -317,16 +336,34 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         xn, yn = normalized_coords(k)
         ckey = ("codes", len(range(0, depth.shape[0], stride)), len(range(0, depth.shape[1], stride)))
         code, zs = _take(ckey, lambda c=ckey: (np.empty(c[1:], np.int32), np.empty(c[1:], np.float32)))
-        _kernels.accumulate_depth_kernel(depth, xn, yn, int(stride), min_depth_m, max_depth_m,
-                                         np.ascontiguousarray(T), bool(ground.found), f_s, f_i, k.cy, k.fy,
-                                         math.cos(roll_c), math.sin(roll_c), h_c, h_c / fb, floor_tolerance_m,
-                                         floor_tolerance_per_m, o[0], o[1], o[2], spec.voxel_size, D, G, Fc, code, zs)
+        with lock:  # the views' updates of the shared grids commute (counts, max), but must not interleave
+            _kernels.accumulate_depth_kernel(depth, xn, yn, int(stride), min_depth_m, max_depth_m,
+                                             np.ascontiguousarray(T), bool(ground.found), f_s, f_i, k.cy, k.fy,
+                                             math.cos(roll_c), math.sin(roll_c), h_c, h_c / fb, floor_tolerance_m,
+                                             floor_tolerance_per_m, o[0], o[1], o[2], spec.voxel_size, D, G, Fc,
+                                             code, zs)
         _give_back(ckey, (code, zs))
-        timings["voxels"] += time.perf_counter() - t0
+        tv["voxels"] += time.perf_counter() - t0
+        fl = None
         if return_floorless:
             m = floor_mask_from_depth(depth, ground, k, tolerance_m=floor_tolerance_m,
                                       tolerance_per_m=floor_tolerance_per_m, roll_rad=roll_c)
-            floorless.append(floorless_depth(depth, m))
+            fl = floorless_depth(depth, m)
+        return ground, sp, fl, T[:3, 3], tv
+
+    if threads > 1 and len(frames) > 1:
+        futures = [_executor(threads).submit(one_view, f) for f in frames]
+        views = [fut.result() for fut in futures]  # in view order; a failed view raises here
+    else:
+        views = [one_view(f) for f in frames]
+    for ground, sp, fl, cam, tv in views:
+        grounds.append(ground)
+        used_sp.append(sp)
+        cam_xyz.append(cam)
+        if fl is not None:
+            floorless.append(fl)
+        for name, v in tv.items():
+            timings[name] = timings.get(name, 0) + v
     if timings.pop("_valid", 0) == 0:
         raise InvalidInput(f"all views have all-invalid depth (nothing within {min_depth_m}-{max_depth_m} m)")
     sensor = np.mean(np.asarray(cam_xyz), axis=0)
@@ -382,7 +419,7 @@ class Perception:
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        unknown = set(kwargs) - set(PERCEIVE_DEFAULTS) - {"center_xy", "max_pan_rad", "ground_kwargs"}
+        unknown = set(kwargs) - set(PERCEIVE_DEFAULTS) - {"center_xy", "max_pan_rad", "ground_kwargs", "threads"}
         if unknown:
             raise InvalidInput(f"unknown perception setting {sorted(unknown)[0]!r}")
         self.settings = {**PERCEIVE_DEFAULTS, **kwargs}
