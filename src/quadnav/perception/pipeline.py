@@ -42,7 +42,7 @@ from quadnav.perception.ground import (
 from quadnav.perception.heightmap import floor_height, height_map_from_columns
 from quadnav.perception.occlusion import infer_occlusion
 from quadnav.perception.superpixels import superpixel_fill
-from quadnav.perception.tof import fuse_tof
+from quadnav.perception.tof import fuse_tof, tof_reading_used
 from quadnav.perception.voxels import grid_spec, occupancy
 from quadnav.perception.walls import walls_map
 from quadnav.types import DepthFrame, GroundPlane, HeightMap, VoxelGrid
@@ -401,6 +401,11 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
     timings["walls"] += time.perf_counter() - t0
     t0 = time.perf_counter()
     for reading, T_body_tof in tofs:
+        if not tof_reading_used(reading, min_camera_range_m=min_depth_m):
+            # fuse_tof would recompute the same walls / unknown / walkable: only record the reading
+            hm_w.meta.setdefault("tof", []).append({"range_m": float(reading.range_m), "status": reading.status,
+                                                    "used": False})
+            continue
         hm_w = fuse_tof(hm_w, reading, T_body_tof=T_level_body @ np.asarray(T_body_tof, float), fov_deg=tof_fov_deg,
                         min_camera_range_m=min_depth_m, max_step_m=max_step_m)
     timings["tof"] += time.perf_counter() - t0

@@ -18,7 +18,7 @@ from quadnav.errors import InvalidInput
 from quadnav.perception.walls import walls_map
 from quadnav.types import HeightMap
 
-__all__ = ["tof_footprint", "fuse_tof"]
+__all__ = ["tof_footprint", "fuse_tof", "tof_reading_used"]
 
 
 def tof_footprint(shape: tuple[int, int], resolution: float, origin: tuple[float, float], range_m: float,
@@ -59,6 +59,12 @@ def tof_footprint(shape: tuple[int, int], resolution: float, origin: tuple[float
     return foot
 
 
+def tof_reading_used(reading: RangeReading, *, min_camera_range_m: float = 0.35, min_range_m: float = 0.05) -> bool:
+    """Whether :func:`fuse_tof` marks anything for this reading: a valid range nearer than the camera sees."""
+    return bool(reading.status == "ok" and math.isfinite(reading.range_m)
+                and min_range_m <= reading.range_m < min_camera_range_m)
+
+
 def fuse_tof(hm: HeightMap, reading: RangeReading, *, T_body_tof: np.ndarray, fov_deg: float = 25.0,
              min_camera_range_m: float = 0.35, min_range_m: float = 0.05, max_step_m: float = 0.06) -> HeightMap:
     """Mark the ToF beam's footprint as obstacle when the reading is nearer than the camera can see.
@@ -89,8 +95,7 @@ def fuse_tof(hm: HeightMap, reading: RangeReading, *, T_body_tof: np.ndarray, fo
     if not isinstance(reading, RangeReading):
         raise InvalidInput(f"reading must be a RangeReading, got {type(reading).__name__}")
     prev = hm["tof_obstacle"] if "tof_obstacle" in hm else np.zeros(hm.shape, bool)
-    used = (reading.status == "ok" and math.isfinite(reading.range_m)
-            and min_range_m <= reading.range_m < min_camera_range_m)
+    used = tof_reading_used(reading, min_camera_range_m=min_camera_range_m, min_range_m=min_range_m)
     tof = prev.copy()
     if used:
         tof |= tof_footprint(hm.shape, hm.resolution, hm.origin, float(reading.range_m), T_body_tof, fov_deg=fov_deg)
