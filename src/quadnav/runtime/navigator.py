@@ -260,6 +260,7 @@ class Navigator:
         self.distance_walked_m = 0.0
         self._no_path_tries = 0
         self._wide_scan = False
+        self._turned_away = False
         self._best_goal_distance = self.goal_distance_m() if self.goal is not None else float("inf")
         self._best_cycle = 0
         self._goal_blocked_count = 0
@@ -520,7 +521,9 @@ class Navigator:
             # border, so face it first.
             g = _to_body(self.pose, self.goal)
             bearing = math.atan2(g[1], g[0])
-            if abs(bearing) > math.radians(nav.face_goal_deg):
+            if self._turned_away:
+                self._turned_away = False  # a recovery turn looks away on purpose: scan there first
+            elif abs(bearing) > math.radians(nav.face_goal_deg):
                 self._log("turn", f"turning {math.degrees(bearing):+.0f} deg to face the goal")
                 t_move = self.io.clock.now()
                 wr = self.io.walker.turn(float(np.clip(bearing, -math.pi / 2, math.pi / 2)),
@@ -579,8 +582,17 @@ class Navigator:
             self._recover(rec, pp.result.status, pp.result.message)
             self._emit(rec)
             return rec
-        if self._goal_blocked(hm, rec, pp.result) or self._at_closest_point(hm, rec, pp.result):
+        blocked = self._goal_blocked(hm, rec, pp.result)
+        closest = not blocked and self._at_closest_point(hm, rec, pp.result)
+        if blocked or closest:
             self._goal_blocked_count += 1
+            if self._goal_blocked_count >= 2 and not blocked and self._no_path_tries < nav.max_no_path_tries:
+                # Near obstacles the views are blocked and most of the map is unknown: the way round
+                # may just not be seen yet. Look around (wider sweep, turns) before giving up.
+                self._recover(rec, PlanStatus.NO_PATH, "standing at the closest reachable point to the goal; "
+                              "looking for another way")
+                self._emit(rec)
+                return rec
             if self._goal_blocked_count >= 2:
                 self._stop(NavStatus.STUCK, "the goal cannot be reached: it lies inside an obstacle or behind "
                            f"one, and the robot stands at the closest reachable point, {self.goal_distance_m():.2f} m "
@@ -661,6 +673,7 @@ class Navigator:
         t_move = self.io.clock.now()
         wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)
         self._integrate(wr, t_move)
+        self._turned_away = True
         if wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
             self._stop(NavStatus.FELL, "tilt while turning")
 
