@@ -614,7 +614,7 @@ def slic_kernel(image, segments, step_y, step_x, spatial_weight, max_num_iter, l
     Cython kernel for a 2-D image without mask (``depth = 1``, ``slic_zero=False``,
     ``start_label=0``), so the labels are the same. ``image`` is planar (3, h, w) (scaled
     Lab); ``segments`` (n, 6) holds ``[z, y, x, c0, c1, c2]`` per centre (z is always 0) and is
-    updated in place; ``labels`` (h, w) intp receives the label of every pixel (-1 where none);
+    updated in place; ``labels`` (h, w) int32 receives the label of every pixel (-1 where none);
     ``distance`` (h, w) float64, ``counts`` (n,) intp and ``dx2`` (w,) float64 are scratch;
     ``xs`` = arange(w) float64.
     """
@@ -823,7 +823,7 @@ def _warmup() -> None:
     xyz_lab_kernel(lab, lab, 0.1, lab.copy())
     matvec3_kernel(np.zeros((2, 3)), np.eye(3), True, np.zeros((2, 3)))
     matvec3_kernel(np.zeros((2, 3)), np.eye(3), False, np.zeros((2, 3)))
-    lbl = np.zeros((4, 4), np.intp)
+    lbl = np.zeros((4, 4), np.int32)
     slic_kernel(lab, np.zeros((1, 6)), 2, 2, 0.25, 2, lbl, np.zeros((4, 4)), np.zeros(1, np.intp), np.arange(4.0),
                 np.zeros(4))
     enforce_connectivity_kernel(lbl, 1, 16, np.zeros((4, 4), np.intp), np.zeros((16, 2), np.intp))

@@ -105,12 +105,12 @@ def slic_numba(rgb: np.ndarray, *, n_segments: int = 100, compactness: float = 1
     n = segments.shape[0]
     # the Cython kernel's search windows come from the grid of the seeds it actually got
     steps = [int(sl.step if sl.step is not None else 1) for sl in regular_grid((1, h, w), n)]
-    labels = np.empty((h, w), np.intp) if not enforce_connectivity else _scratch("labels", (h, w), np.intp)
+    labels = _scratch("labels", (h, w), np.int32)  # int32: less memory traffic in the k-means loop
     _kernels.slic_kernel(lab, segments, steps[1], steps[2], spatial_weight, int(max_num_iter), labels,
                          _scratch("distance", (h, w), np.float64), np.empty(n, np.intp),
                          np.arange(w, dtype=np.float64), np.empty(w))
     if not enforce_connectivity:
-        return labels
+        return labels.astype(np.intp)
     size = h * w / n
     max_size = int(max_size_factor * size)
     out = np.empty((h, w), np.intp)
