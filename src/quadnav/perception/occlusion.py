@@ -88,9 +88,10 @@ def _cell_geometry_reference(shape: tuple[int, int], resolution: float, origin: 
     return r, theta, theta + lo, theta + hi, contains
 
 
-#: The bearing and range orders of the last geometry per map layout: the levelled sensor moves by
-#: a fraction of a millimetre between scans, so they are nearly right for the next one.
-_LAST_ORDERS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+#: The bearing and range orders and the span searches' answers of the last geometry per map
+#: layout: the levelled sensor moves by a fraction of a millimetre between scans, so they are
+#: nearly right for the next one (and only ever used as starting points).
+_LAST_ORDERS: dict[tuple, tuple[np.ndarray, ...]] = {}
 
 
 def _resort(values: np.ndarray, hint: np.ndarray | None) -> np.ndarray:
@@ -122,8 +123,12 @@ def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[flo
     # searchsorted, but each query starts at its own cell's bearing, which its span contains
     lo1 = np.empty(n, np.int64)
     hi1 = np.empty(n, np.int64)
-    _kernels.near_searchsorted_kernel(bearings, np.maximum(lo_f, -np.pi), leaf, False, lo1)
-    _kernels.near_searchsorted_kernel(bearings, np.minimum(hi_f, np.pi), leaf, True, hi1)
+    # (from the last scan's answers when there is one: they are off by a rank or two at most)
+    _kernels.near_searchsorted_kernel(bearings, np.maximum(lo_f, -np.pi), leaf if prev is None else prev[2],
+                                      False, lo1)
+    _kernels.near_searchsorted_kernel(bearings, np.minimum(hi_f, np.pi), leaf if prev is None else prev[3],
+                                      True, hi1)
+    hi1_right = hi1.copy()
     hi1 -= 1
     # spans that wrap around +-pi: the part beyond goes to the other end of the bearing order
     lo2 = np.full(n, 0, np.int64)
@@ -136,7 +141,7 @@ def _sweep_geometry(shape: tuple[int, int], resolution: float, origin: tuple[flo
     hi2[whi] = np.searchsorted(bearings, hi_f[whi] - 2 * np.pi, "right") - 1
     rf = np.ascontiguousarray(r.ravel())
     order = _resort(rf, None if prev is None else prev[1])
-    _LAST_ORDERS[key] = (sort_b, order)
+    _LAST_ORDERS[key] = (sort_b, order, lo1, hi1_right)
     size = 1
     while size < n:
         size *= 2
