@@ -103,3 +103,17 @@ def test_tof_footprint_never_empty_and_bad_input():
     down = make_transform(np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]), (0, 0, 0.1))
     with pytest.raises(InvalidInput, match="straight"):
         fuse_tof(flat_map(), RangeReading(0.2), T_body_tof=down)
+
+
+def test_shadow_edges_are_not_walls():
+    from quadnav.perception.walls import walls_map
+
+    e = np.zeros((10, 10), np.float32)
+    e[3, 4:6] = 0.3  # a box face, seen
+    e[4:, 4:6] = 0.3  # its shadow: the occluder's height, but not seen
+    unknown = np.zeros((10, 10), bool)
+    unknown[4:, 4:6] = True
+    out = walls_map(e, max_step_m=0.06, unknown=unknown)
+    assert out["walls"][3, 4:6].all()  # the face is a wall
+    assert not out["walls"][4:].any()  # the shadow's edges are not
+    assert not out["walkable"][4:, 4:6].any() and out["unknown"][4:, 4:6].all()

@@ -51,6 +51,9 @@ def walls_map(elevation: np.ndarray, *, max_step_m: float = 0.06, unknown: np.nd
     elif np.asarray(unknown).shape != e.shape:
         raise InvalidInput(f"unknown has shape {np.asarray(unknown).shape}, expected {e.shape}")
     unknown = np.asarray(unknown, bool) | ~np.isfinite(e)
+    # A shadowed cell carries its occluder's height but was not seen: a step to it is the edge of
+    # a shadow, not a wall (such phantom walls, recalled by later scans, closed real corridors).
+    e = np.where(unknown, np.nan, e)
     walls = np.zeros(e.shape, bool)
     with np.errstate(invalid="ignore"):
         for axis in (0, 1):
