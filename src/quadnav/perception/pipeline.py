@@ -1,8 +1,9 @@
 """The whole perception chain for N views: depth frames -> 2.5D height map (paper 4.3-4.4).
 
-Per view: depth -> disparity + v-disparity (one numba pass) -> ground line (Hough + weighted
-least squares) -> [superpixel augmentation and ground detection again, by policy] -> floor
-test, back-projection, pan/body transform and voxel accumulation (one fused numba pass).
+Per view: depth -> disparity bins (one vectorised numba pass) -> v-disparity histogram, de-rolled
+by gathering the bins as the OpenCV warp would (one pass) -> ground line (Hough + weighted least
+squares) -> [superpixel augmentation and ground detection again, by policy] -> floor test,
+back-projection, pan/body transform (one vectorised pass to voxel codes) -> voxel accumulation.
 Then once: occupancy threshold + floor height + column max (one numba pass) -> occlusion
 inference -> walls / walkable -> time-of-flight fusion.
 

@@ -8,8 +8,8 @@ superpixel gets that mean (``mode="replace"``). Ground detection then runs again
 SLIC runs on a ``downscale``-times smaller image (the labels are upsampled with nearest
 neighbour). By default it runs as numba kernels that repeat scikit-image's algorithm step for
 step (Lab conversion, grid seeds, k-means, connectivity), so the labels are scikit-image's
-(``impl="skimage"`` calls scikit-image itself, the reference): about 4 ms instead of 27 ms per
-320x200 image.
+(``impl="skimage"`` calls scikit-image itself, the reference): about 7 ms instead of 22-27 ms
+for the 320x200 image of a 640x400 view (the k-means loop is ~5 ms of it).
 """
 
 from __future__ import annotations
