@@ -17,6 +17,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-time", type=float, default=500.0, metavar="S", help="simulated-time limit per run")
     p.add_argument("--json", metavar="OUT", help="write the results as JSON")
     p.add_argument("--out", metavar="DIR", default="runs/suite", help="per-run reports go here")
+    p.add_argument("--config", metavar="C.toml", help="configuration overrides (see quadnav dump-config)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="runs in parallel (processes); 1 = in order")
 
 
@@ -24,9 +25,9 @@ def _one(job: tuple) -> dict:
     """One run of the suite (top level so worker processes can import it)."""
     from quadnav.runtime.simrun import run_world
 
-    name, world, mode, seed, max_time, out = job
+    name, world, mode, seed, max_time, out, config = job
     res = run_world(world, seed=seed, max_time_s=max_time, planner_mode=mode, out_dir=Path(out) / f"{name}-{mode}",
-                    video=False)
+                    video=False, config=config)
     m = dict(res.metrics)
     m.update(name=name, mode=mode, success=_row_ok(m))
     return m
@@ -53,7 +54,10 @@ def run(args: argparse.Namespace) -> int:
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     if args.jobs < 1:
         raise InvalidInput(f"--jobs must be >= 1, got {args.jobs}")
-    jobs = [(name, world, mode, args.seed, args.max_time, args.out) for name, world in worlds for mode in modes]
+    from quadnav.config import load_config
+
+    config = load_config(args.config) if args.config else None
+    jobs = [(name, world, mode, args.seed, args.max_time, args.out, config) for name, world in worlds for mode in modes]
     results: list[dict] = []
     with Progress() as bar:
         task = bar.add_task("suite", total=len(jobs))
