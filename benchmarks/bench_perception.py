@@ -2,12 +2,15 @@
 
 * ``perception.full_3views``: the whole chain for 3 x 640x400 OAK-D-like views (pan -45, 0,
   +45 deg, noise on, SLIC excluded) against a straightforward numpy implementation of the same
-  steps (``np.add.at`` histograms and voxel grids, vectorised wedge occlusion).
+  steps (``np.add.at`` histograms and voxel grids, vectorised wedge occlusion). The scan the
+  Navigator really runs (simulated frames, IMU levelling, ToF, SLIC fallback) is
+  ``perception.scan_sim`` in ``bench_perception_scan.py``.
 * ``perception.voxels_heightmap``: voxel grid + 2.5D height map of the merged cloud, numba vs numpy.
 * ``perception.vdisparity``: the v-disparity histogram, numba vs numpy.
 * ``perception.occlusion``: polar sweep vs the paper's naive O(n^4) wedge algorithm (small grid).
 * ``perception.slic``: superpixel augmentation of one view (SLIC at half resolution, the
-  pipeline's fallback) vs scikit-image SLIC at full resolution.
+  pipeline's fallback, numba kernels) vs the same with scikit-image's SLIC (same labels) and
+  vs scikit-image SLIC at full resolution.
 * report ``perception.accuracy``: ground fit and map accuracy on noisy synthetic frames.
 
 Scenes are analytic (a floor plane and boxes ray-cast from the robot's camera mount), with
@@ -305,6 +308,20 @@ def bench_occ_big(quick: bool):
 def bench_slic(quick: bool):
     f = frames_of(SCENE, seed=2, pans=(0.0,), color=True)[0]
     return lambda: superpixel_fill(f.depth, f.color, n_segments=400, compactness=10.0, downscale=2)
+
+
+@benchmark("perception.slic.skimage", group="perception.slic", role="reference", repeats=5, quick_repeats=1,
+           description="the same fill with scikit-image's SLIC (the same labels as the numba kernels)")
+def bench_slic_skimage(quick: bool):
+    from quadnav.perception.superpixels import slic_labels
+
+    f = frames_of(SCENE, seed=2, pans=(0.0,), color=True)[0]
+
+    def run():
+        lab = slic_labels(f.color, n_segments=400, compactness=10.0, downscale=2, impl="skimage")
+        return superpixel_fill(f.depth, None, labels=lab)
+
+    return run
 
 
 @benchmark("perception.slic.full_resolution", group="perception.slic", role="reference", repeats=3,
