@@ -809,6 +809,7 @@ def _warmup() -> None:
                                np.zeros((2, 2, 2), np.bool_), np.zeros((2, 2), np.float32),
                                np.zeros((2, 2), np.int32), False)
     band_wls_kernel(h, 0.25, 0.1, 0.0, 0.5, 0)
+    band_wls_kernel(h, 0.25, 0.1, np.float32(0.0), 0.5, 0)  # the Hough line's intercept is float32 (cv2's rho)
     hough_votes_kernel(h, 3, 0.2, np.zeros(h.shape, np.uint8))
     z = np.zeros(1, np.int64)
     near_searchsorted_kernel(np.zeros(1), np.zeros(1), z, True, z.copy())
