@@ -169,6 +169,7 @@ class NavigatorConfig:
     no_progress_cycles: int = 8
     blind_zone_radius_m: float = 0.65
     memory_scans: int = 0
+    memory_radius_m: float = 0.65
     gyro_calibration_s: float = 3.0
     heading_source: Literal["imu", "walker"] = "imu"
     scan_matching: bool = False

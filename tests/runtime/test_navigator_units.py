@@ -45,6 +45,18 @@ def test_recall_keeps_an_obstacle_the_new_scan_cannot_see():
     assert not recall_scans(seen_now, np.zeros(3), [(np.zeros(3), first)])["walls"].any()
 
 
+def test_recall_only_within_the_radius():
+    first = _map(walls_at=(30, 20))  # seen 0.525 m ahead of the origin
+    now = _map(unknown_all=True)
+    near = recall_scans(now, np.array([0.3, 0.0, 0.0]), [(np.zeros(3), first)], radius_m=0.5)
+    assert near["walls"].any()  # 0.225 m from the robot now
+    far = recall_scans(now, np.array([0.3, 0.0, 0.0]), [(np.zeros(3), first)], radius_m=0.2)
+    assert not far["walls"].any()
+    xs, ys = far.cell_centers()
+    d = np.hypot(*np.meshgrid(xs, ys, indexing="ij"))
+    assert far["unknown"][d > 0.25].all()  # nothing beyond the radius was filled
+
+
 def test_recall_follows_rotation():
     first = _map(walls_at=(30, 20))  # 0.525 m ahead
     now = _map(unknown_all=True)

@@ -160,7 +160,8 @@ def _to_body(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
 
 
-def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray, HeightMap]]) -> HeightMap:
+def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray, HeightMap]], *,
+                 radius_m: float = float("inf")) -> HeightMap:
     """Fill cells this scan could not see with what recent scans saw there.
 
     The paper's map is rebuilt from scratch each scan, so an obstacle closer than the stereo
@@ -175,6 +176,10 @@ def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray,
         Robot pose estimate (x, y [m], yaw [rad]) in the odom frame.
     memory : list of (pose, HeightMap)
         Earlier scans with the poses they were taken from.
+    radius_m : float
+        Only cells this close to the robot [m] are recalled (the blind zone the camera cannot
+        see by construction); farther unknown cells are occluded or out of view, and the next
+        scans see them better than the odometry places old walls there.
 
     Returns
     -------
@@ -184,9 +189,10 @@ def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray,
     """
     if not memory:
         return hm
-    unknown = np.asarray(hm["unknown"], bool)
     xs, ys = hm.cell_centers()
     X, Y = np.meshgrid(xs, ys, indexing="ij")
+    unknown_all = np.asarray(hm["unknown"], bool)
+    unknown = unknown_all & (np.hypot(X, Y) <= radius_m)
     c0, s0 = math.cos(pose[2]), math.sin(pose[2])
     ox, oy = pose[0] + c0 * X - s0 * Y, pose[1] + s0 * X + c0 * Y  # odom frame
     walls = np.zeros(hm.shape, bool)
@@ -206,7 +212,7 @@ def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray,
         return hm
     out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | walls,
                          walkable=np.asarray(hm["walkable"], bool) | free,
-                         unknown=unknown & ~recalled, recalled=recalled)
+                         unknown=unknown_all & ~recalled, recalled=recalled)
     out.meta["recalled_cells"] = int(recalled.sum())
     return out
 
@@ -259,6 +265,7 @@ class Navigator:
         self.cycles: list[CycleRecord] = []
         self.distance_walked_m = 0.0
         self._no_path_tries = 0
+        self._recover_sign = 0.0  # direction of this recovery episode's turns (0: none yet)
         self._wide_scan = False
         self._turned_away = False
         self._best_goal_distance = self.goal_distance_m() if self.goal is not None else float("inf")
@@ -317,7 +324,7 @@ class Navigator:
         del self._memory[:-self.config.navigator.memory_scans]
 
     def _recall(self, hm: HeightMap) -> HeightMap:
-        return recall_scans(hm, self.pose, self._memory)
+        return recall_scans(hm, self.pose, self._memory, radius_m=self.config.navigator.memory_radius_m)
 
     def _at_closest_point(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
         """True when the planner had to pick another cell than the goal and the robot stands at it."""
@@ -623,6 +630,7 @@ class Navigator:
         self.distance_walked_m += wr.distance_m
         if np.hypot(*wr.delta_pose[:2]) >= 0.05:
             self._no_path_tries = 0  # real progress ends a recovery episode
+            self._recover_sign = 0.0
             self._wide_scan = False
         self._log("walk", f"walked {wr.distance_m:.2f} m" + (f", stopped: {wr.stopped}" if wr.stopped else ""),
                   pose=self.pose.tolist(), stopped=wr.stopped)
@@ -669,6 +677,11 @@ class Navigator:
             self._log("recover", "sweeping wider (+-80 deg) on the next scan")
             return
         angle = self._unexplored_bearing(rec.heightmap)
+        if self._recover_sign and abs(angle) >= math.pi / 2 - 1e-6:
+            # Keep sweeping the same way: after a quarter turn the unexplored side is farther
+            # round, not back where the robot first looked (which alternated -90, +90, -90).
+            angle = self._recover_sign * math.pi / 2
+        self._recover_sign = 1.0 if angle > 0 else -1.0
         self._log("recover", f"turning {math.degrees(angle):+.0f} deg toward unexplored space")
         t_move = self.io.clock.now()
         wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)
