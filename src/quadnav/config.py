@@ -128,7 +128,10 @@ class GaitConfig:
     """Procedural gait (paper 4.6); arguments of :func:`quadnav.gait.plan_gait`.
 
     The defaults are the crawl preset of :mod:`quadnav.gait.presets` (the default gait); each gait
-    has its own preset there, which ``plan_gait`` uses for an argument passed as ``None``.
+    has its own preset there, which ``plan_gait`` uses for an argument passed as ``None``. In the
+    autonomy loop the walker switches gaits (crawl, rough, trot turns); the planning values changed
+    from these defaults replace the preset of the gait named by ``gait``, and ``self_leveling =
+    false`` turns the IMU levelling loop off (it runs with the rough gait otherwise).
     """
 
     gait: Literal["trot", "crawl", "rough"] = "crawl"

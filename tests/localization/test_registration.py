@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from quadnav.errors import InvalidInput
 from quadnav.geometry import CameraMount
 from quadnav.localization import _kernels, obstacle_points, register_points, to_frame
+from quadnav.localization.registration import YAW_LENGTH_M
 from quadnav.types import CameraIntrinsics, DepthFrame
 
 
@@ -123,9 +124,12 @@ def test_never_makes_the_pose_worse(dx, dy, dth, seed):
     scan = _body(_l_scene(rng, noise=0.01), true)
     guess = true + [dx, dy, math.radians(dth)]
     m = register_points(scan, ref, guess)
-    before = np.hypot(*(guess[:2] - true[:2])) + abs(guess[2] - true[2])
-    after = np.hypot(*(m.pose[:2] - true[:2])) + abs(m.pose[2] - true[2])
-    assert after <= max(before, 0.015 + math.radians(0.5))
+    # Measured in the metric the correction is projected in: (x, y, yaw * YAW_LENGTH_M). Keeping
+    # only the constrained directions cannot lengthen the error there (it can trade y for yaw).
+    scale = np.array([1.0, 1.0, YAW_LENGTH_M])
+    before = np.linalg.norm((guess - true) * scale)
+    after = np.linalg.norm((m.pose - true) * scale)
+    assert after <= max(before, 0.015)
 
 
 def test_bad_input_is_rejected_clearly():

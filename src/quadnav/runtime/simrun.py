@@ -65,6 +65,22 @@ class RunResult:
         return None if self.out_dir is None else self.out_dir / "report.html"
 
 
+def gait_overrides(g: Any) -> dict[str, dict[str, Any]]:
+    """The ``[gait]`` planning values a user changed, as overrides of the gait ``gait.gait`` names.
+
+    The walker switches gaits (crawl on flat ground, rough on uneven, trot spot turns), each with
+    its own preset (:mod:`quadnav.gait.presets`); the section's defaults are the crawl preset, so
+    only values changed from them replace the named gait's preset, and the defaults change nothing.
+    """
+    from quadnav.config import GaitConfig
+
+    base = GaitConfig()
+    keys = ("speed_mps", "step_height_m", "swing_time_s", "control_hz", "body_height_m", "reach_radius_m",
+            "stability_margin_m", "shift_time_s", "accel_mps2")
+    out = {k: getattr(g, k) for k in keys if getattr(g, k) != getattr(base, k)}
+    return {g.gait: out} if out else {}
+
+
 def _median(vals: list[float]) -> float:
     v = [x for x in vals if x == x]
     return float(np.median(v)) if v else float("nan")
@@ -167,7 +183,8 @@ def run_world(world: Any, *, gait: str = "auto", seed: int = 0, max_time_s: floa
                  "max_correction_rate_radps": g.max_correction_rate_radps, "servo_lag_s": g.servo_lag_s,
                  "time_warp": g.time_warp, "leveler": Leveler(kp=g.leveling_kp, ki=g.leveling_ki)}
     walker = GaitWalker(sim, profile, gait=gait, tick_hook=hook, odometry_scale=g.odometry_scale,
-                        execution=execution)
+                        execution=execution, plan_overrides=gait_overrides(g),
+                        leveling="rough" if g.self_leveling else "never")
     tele = None
     if out_dir is not None and telemetry:
         from quadnav.runtime.telemetry import Telemetry

@@ -75,6 +75,9 @@ class GaitWalker:
     execution : dict, optional
         Keyword arguments for :func:`~quadnav.gait.execution.execute_plan` (feedback gains,
         servo lag, time warp, ``leveler``), e.g. from the ``[gait]`` config section.
+    plan_overrides : dict, optional
+        Per gait name, keyword arguments of :func:`~quadnav.gait.plan_gait` that replace that
+        gait's preset (``speed_mps``, ``step_height_m``, ``swing_time_s``, ...).
     rough_step_m : float
         Longest walk per plan with the rough gait [m].
     odometry_scale : float
@@ -93,7 +96,8 @@ class GaitWalker:
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
                  leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
                  odometry_scale: float = 1.0, rough_step_m: float = 0.3,
-                 execution: dict[str, Any] | None = None) -> None:
+                 execution: dict[str, Any] | None = None,
+                 plan_overrides: dict[str, dict[str, Any]] | None = None) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
             raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
         self.robot = robot
@@ -115,11 +119,18 @@ class GaitWalker:
         self.odometry_scale = float(odometry_scale)
         self.rough_step_m = float(rough_step_m)
         self.execution = dict(execution or {})
+        self.plan_overrides = {k: dict(v) for k, v in (plan_overrides or {}).items()}
         self.min_turn_rad = math.radians(min_turn_deg)
         #: (t, contacts (4,)) samples of every executed plan, for the gait timeline
         self.timeline_t: list[np.ndarray] = []
         self.timeline_contacts: list[np.ndarray] = []
         self.gaits_used: list[str] = []
+
+    def _gait_kwargs(self, gait: str) -> dict[str, Any]:
+        """Arguments of ``plan_gait`` for ``gait``: its preset, with the configured overrides."""
+        kw: dict[str, Any] = {"speed_mps": self.speed_mps}
+        kw.update(self.plan_overrides.get(gait, {}))
+        return kw
 
     # -------------------------------------------------------------------------------------------
     def _choose_gait(self, path: BezierPath, hm: HeightMap | None, distance_m: float) -> str:
@@ -292,19 +303,19 @@ class GaitWalker:
             start = None
         try:
             try:
-                plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps, terrain=terrain,
+                plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), terrain=terrain,
                                  initial_state=start, stop_distance_m=min(distance_m, path.length_m),
                                  end_stance=True)
             except QuadnavError:
                 if start is None:
                     raise
-                plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps, terrain=terrain,
+                plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), terrain=terrain,
                                  stop_distance_m=min(distance_m, path.length_m), end_stance=True)
         except QuadnavError:
             if gait != "rough" or heightmap is None:
                 raise
             # No safe terrain foothold: the flat-ground plan is the next best thing.
-            plan = plan_gait(path, self.profile, gait=gait, speed_mps=self.speed_mps,
+            plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait),
                              stop_distance_m=min(distance_m, path.length_m), end_stance=True)
         res, why = self._run(plan, stop_check, gait)
         delta, dist, tilt = self._delta(res)
