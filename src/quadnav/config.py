@@ -173,6 +173,7 @@ class NavigatorConfig:
     blind_zone_radius_m: float = 0.65
     memory_scans: int = 0
     memory_radius_m: float = 0.65
+    closest_point_recovery: bool = True
     gyro_calibration_s: float = 3.0
     heading_source: Literal["imu", "walker"] = "imu"
     scan_matching: bool = False

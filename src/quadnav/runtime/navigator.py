@@ -593,7 +593,8 @@ class Navigator:
         closest = not blocked and self._at_closest_point(hm, rec, pp.result)
         if blocked or closest:
             self._goal_blocked_count += 1
-            if self._goal_blocked_count >= 2 and not blocked and self._no_path_tries < nav.max_no_path_tries:
+            if self._goal_blocked_count >= 2 and not blocked and nav.closest_point_recovery and \
+                    self._no_path_tries < nav.max_no_path_tries:
                 # Near obstacles the views are blocked and most of the map is unknown: the way round
                 # may just not be seen yet. Look around (wider sweep, turns) before giving up.
                 self._recover(rec, PlanStatus.NO_PATH, "standing at the closest reachable point to the goal; "
