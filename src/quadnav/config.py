@@ -171,7 +171,7 @@ class NavigatorConfig:
     stall_cycles: int = 3
     no_progress_cycles: int = 8
     blind_zone_radius_m: float = 0.65
-    memory_scans: int = 0
+    memory_scans: int = 3
     memory_radius_m: float = 0.65
     closest_point_recovery: bool = True
     gyro_calibration_s: float = 3.0
