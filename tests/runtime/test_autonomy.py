@@ -93,3 +93,19 @@ def test_goal_inside_obstacle_ends_stopped(tmp_path):
     assert m["falls"] == 0
     assert not m["reached_goal"] and m["goal_distance_m"] > 0.15
     assert res.navigator.state is NavState.STOPPED
+
+
+def test_suite_reports_each_world_with_its_corridor(tmp_path):
+    import json
+
+    from quadnav.cli import main
+
+    out = tmp_path / "suite.json"
+    assert main(["suite", "--worlds", str(tmp_path / "none"), "--random", "1", "--seed", "326", "--modes",
+                 "additive", "--max-time", "8", "--json", str(out), "--out", str(tmp_path / "runs")]) == 0
+    data = json.loads(out.read_text())
+    (run,) = data["runs"]
+    assert run["name"] == "random-326" and run["mode"] == "additive"
+    assert run["corridor_m"] == pytest.approx(0.45, abs=0.03)  # one of the narrow ones
+    assert run["status"] in ("timeout", "stuck") and run["success"] is False
+    assert any("corridor" in line for line in data["table"])

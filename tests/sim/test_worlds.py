@@ -242,3 +242,25 @@ def test_random_world_rejects_bad_arguments():
         random_world(0, n_boxes=-1)
     with pytest.raises(InvalidWorld, match="random_world"):
         random_world(0, width=0.3)
+
+
+def test_widest_corridor_is_the_gap_between_two_boxes():
+    from quadnav.sim.worlds import widest_corridor_m
+
+    def world(gap: float) -> object:
+        # a wall across the course with one gap of `gap` m at y = 0 (boxes 1 m long beside it)
+        half = gap / 2
+        return parse_world({"robot": {"start": [0.0, 0.0, 0.0]}, "goal": {"position": [3.0, 0.0]},
+                            "box": [{"center": [1.5, half + 0.5], "size": [0.2, 1.0, 0.3]},
+                                    {"center": [1.5, -half - 0.5], "size": [0.2, 1.0, 0.3]}]}, source="gap")
+
+    bounds = (-0.5, -1.0 - 0.3, 3.5, 1.0 + 0.3)
+    for gap in (0.4, 0.6, 0.9):
+        w = widest_corridor_m(world(gap), bounds=bounds)
+        assert abs(w - gap) <= 0.05 + 1e-9, (gap, w)
+    # a course closed by a wall with no gap: no route, no corridor
+    closed = parse_world({"robot": {"start": [0.0, 0.0, 0.0]}, "goal": {"position": [3.0, 0.0]},
+                          "box": [{"center": [1.5, 0.0], "size": [0.2, 3.0, 0.3]}]}, source="closed")
+    assert widest_corridor_m(closed, bounds=(-0.5, -1.4, 3.5, 1.4)) == 0.0
+    with pytest.raises(InvalidWorld):
+        widest_corridor_m(load_world(EXAMPLES / "explore.toml"))

@@ -24,12 +24,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _one(job: tuple) -> dict:
     """One run of the suite (top level so worker processes can import it)."""
     from quadnav.runtime.simrun import run_world
+    from quadnav.sim.worlds import random_course_bounds, widest_corridor_m
 
     name, world, mode, seed, max_time, out, config = job
     res = run_world(world, seed=seed, max_time_s=max_time, planner_mode=mode, out_dir=Path(out) / f"{name}-{mode}",
                     video=False, config=config)
     m = dict(res.metrics)
     m.update(name=name, mode=mode, success=_row_ok(m))
+    # How narrow the world is: a failure in a gap narrower than the robot needs is not the planner's.
+    bounds = random_course_bounds() if name.startswith("random-") else None
+    m["corridor_m"] = None if world.goal.explore else widest_corridor_m(world, bounds=bounds)
     return m
 
 
@@ -75,10 +79,12 @@ def run(args: argparse.Namespace) -> int:
                     bar.update(task, description=f"{m['name']} [{m['mode']}] done")
                     results.append(m)
                     bar.advance(task)
-    lines = ["| world | " + " | ".join(f"{m} status | {m} goal dist [m] | {m} coll. | {m} time [s]" for m in modes)
-             + " |", "|---|" + "---|" * (4 * len(modes))]
+    lines = ["| world | corridor [m] | "
+             + " | ".join(f"{m} status | {m} goal dist [m] | {m} coll. | {m} time [s]" for m in modes)
+             + " |", "|---|---|" + "---|" * (4 * len(modes))]
     for name, _ in worlds:
-        cells = []
+        corridor = next(r["corridor_m"] for r in results if r["name"] == name)
+        cells = ["-" if corridor is None else f"{corridor:.2f}"]
         for mode in modes:
             m = next(r for r in results if r["name"] == name and r["mode"] == mode)
             cells += [("ok " if m["success"] else "FAIL ") + m["status"], f"{m['goal_distance_m']:.2f}",

@@ -33,6 +33,8 @@ from quadnav.errors import InvalidWorld
 __all__ = [
     "TERRAIN_GROUP",
     "ROBOT_FOOTPRINT_M",
+    "widest_corridor_m",
+    "random_course_bounds",
     "Floor",
     "RobotStart",
     "Goal",
@@ -842,6 +844,48 @@ def feasible_route(world: World, *, robot_width_m: float = 0.30, margin_m: float
     return path, float(cum[g] * resolution)
 
 
+def widest_corridor_m(world: World, *, resolution: float = 0.025,
+                      bounds: tuple[float, float, float, float] | None = None, max_step_m: float = 0.10) -> float:
+    """Width [m] of the narrowest gap on the widest route from start to goal (0 if none).
+
+    The bottleneck of the maximin path over the obstacles' clearance (scipy's Euclidean
+    distance transform, then the largest clearance at which start and goal stay 8-connected):
+    a robot needs ``2 * (half width + safety margin)`` up to this to pass. Obstacles are
+    rasterised at cell centres, so the figure is within about one ``resolution`` of the truth.
+    """
+    from scipy import ndimage
+
+    if world.goal.position is None:
+        raise InvalidWorld(f"{world.source}: widest_corridor_m needs a goal position (this world explores)")
+    occ, origin = occupancy_grid(world, resolution=resolution, bounds=bounds, max_step_m=max_step_m)
+    occ = np.pad(occ, 1, constant_values=True)
+    origin = (origin[0] - resolution, origin[1] - resolution)
+    clearance = ndimage.distance_transform_edt(~occ) * resolution
+
+    def cell(xy: tuple[float, float]) -> tuple[int, int]:
+        return (int((xy[0] - origin[0]) // resolution), int((xy[1] - origin[1]) // resolution))
+
+    s, g = cell((world.robot.x, world.robot.y)), cell(world.goal.position)  # type: ignore[arg-type]
+    if not all(0 <= c[0] < occ.shape[0] and 0 <= c[1] < occ.shape[1] for c in (s, g)):
+        return 0.0
+    levels = np.unique(clearance[clearance > 0])
+    lo, hi = 0, int(np.searchsorted(levels, min(clearance[s], clearance[g]), side="right"))
+    eight = np.ones((3, 3), bool)
+    while lo < hi:  # the largest level whose free set still joins start and goal
+        mid = (lo + hi) // 2
+        lab, _ = ndimage.label(clearance >= levels[mid], structure=eight)
+        if lab[s] != 0 and lab[s] == lab[g]:
+            lo = mid + 1
+        else:
+            hi = mid
+    return 0.0 if lo == 0 else float(2 * levels[lo - 1])
+
+
+def random_course_bounds(*, length: float = 5.0, width: float = 3.0) -> tuple[float, float, float, float]:
+    """(x_min, y_min, x_max, y_max) [m] of the course :func:`random_world` keeps a route inside."""
+    return (-0.6, -width / 2, length + 0.6, width / 2)
+
+
 def random_world(seed: int, *, n_boxes: int = 8, length: float = 5.0, width: float = 3.0,
                  box_size_range: tuple[float, float] = (0.2, 0.6), box_height_range: tuple[float, float] = (0.15, 0.5),
                  walls: bool = True, n_stairs: int = 0, n_ramps: int = 0, start_clearance_m: float = 0.5,
@@ -877,7 +921,7 @@ def random_world(seed: int, *, n_boxes: int = 8, length: float = 5.0, width: flo
         for side in (-1, 1):
             fixed.append(Box(center=(length / 2, side * (width / 2 + 0.05)), size=(wall_len, 0.1, 0.4),
                              rgba=(0.80, 0.80, 0.78, 1.0)))
-    course = (-0.6, -width / 2, length + 0.6, width / 2)
+    course = random_course_bounds(length=length, width=width)
     start_pt = shapely.Point(0.0, 0.0)
     goal_pt = shapely.Point(*goal.position)  # type: ignore[misc]
 
