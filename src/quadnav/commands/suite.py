@@ -24,16 +24,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _one(job: tuple) -> dict:
     """One run of the suite (top level so worker processes can import it)."""
     from quadnav.runtime.simrun import run_world
-    from quadnav.sim.worlds import random_course_bounds, widest_corridor_m
 
     name, world, mode, seed, max_time, out, config = job
     res = run_world(world, seed=seed, max_time_s=max_time, planner_mode=mode, out_dir=Path(out) / f"{name}-{mode}",
                     video=False, config=config)
     m = dict(res.metrics)
     m.update(name=name, mode=mode, success=_row_ok(m))
-    # How narrow the world is: a failure in a gap narrower than the robot needs is not the planner's.
-    bounds = random_course_bounds() if name.startswith("random-") else None
-    m["corridor_m"] = None if world.goal.explore else widest_corridor_m(world, bounds=bounds)
     return m
 
 
@@ -46,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
     from quadnav.errors import InvalidInput
-    from quadnav.sim.worlds import load_world, random_world
+    from quadnav.sim.worlds import load_world, random_course_bounds, random_world, widest_corridor_m
 
     worlds = []
     folder = Path(args.worlds)
@@ -61,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
     from quadnav.config import load_config
 
     config = load_config(args.config) if args.config else None
+    # How narrow each world is: a failure in a gap narrower than the robot needs is not the planner's.
+    corridors = {name: None if world.goal.explore else
+                 widest_corridor_m(world, bounds=random_course_bounds() if name.startswith("random-") else None)
+                 for name, world in worlds}
     jobs = [(name, world, mode, args.seed, args.max_time, args.out, config) for name, world in worlds for mode in modes]
     results: list[dict] = []
     with Progress() as bar:
@@ -79,11 +79,13 @@ def run(args: argparse.Namespace) -> int:
                     bar.update(task, description=f"{m['name']} [{m['mode']}] done")
                     results.append(m)
                     bar.advance(task)
+    for r in results:
+        r["corridor_m"] = corridors[r["name"]]
     lines = ["| world | corridor [m] | "
              + " | ".join(f"{m} status | {m} goal dist [m] | {m} coll. | {m} time [s]" for m in modes)
              + " |", "|---|---|" + "---|" * (4 * len(modes))]
     for name, _ in worlds:
-        corridor = next(r["corridor_m"] for r in results if r["name"] == name)
+        corridor = corridors[name]
         cells = ["-" if corridor is None else f"{corridor:.2f}"]
         for mode in modes:
             m = next(r for r in results if r["name"] == name and r["mode"] == mode)

@@ -153,7 +153,7 @@ def obstacle_points(frames: Sequence[DepthFrame], *, floor_z_m: float, roll_rad:
 
 
 def _raster_distance(reference: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                     raster_m: float) -> tuple[np.ndarray, np.ndarray]:
+                     raster_m: float) -> np.ndarray:
     """Distance field [m] (cell centres) to the nearest reference point inside the box [lo, hi]."""
     shape = np.maximum(np.ceil((hi - lo) / raster_m).astype(int), 2)
     cells = np.floor((reference - lo) / raster_m).astype(np.int64)
@@ -161,8 +161,8 @@ def _raster_distance(reference: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     occ = np.zeros(tuple(shape), bool)
     occ[cells[ok, 0], cells[ok, 1]] = True
     if not occ.any():
-        return np.full(tuple(shape), np.inf), lo
-    return ndimage.distance_transform_edt(~occ) * raster_m, lo
+        return np.full(tuple(shape), np.inf)
+    return ndimage.distance_transform_edt(~occ) * raster_m
 
 
 def _normals(ref: np.ndarray, tree: Any, *, k: int) -> np.ndarray:
@@ -252,9 +252,9 @@ def register_points(points: np.ndarray, reference: np.ndarray, guess: Sequence[f
     near = np.all((ref >= lo) & (ref <= hi), axis=1)
     if near.sum() < min_points:
         return reject(f"{int(near.sum())} reference points overlap this scan (< {min_points})", n_points=len(pts))
-    dist, origin = _raster_distance(ref[near], lo, hi, raster_m)
-    dist = np.ascontiguousarray(np.minimum(dist, 2 * max_distance_m))
     ref_near = ref[near]
+    origin = lo
+    dist = np.ascontiguousarray(np.minimum(_raster_distance(ref_near, lo, hi, raster_m), 2 * max_distance_m))
     tree = spatial.cKDTree(ref_near)
 
     def score(cx: float, cy: float, th: float, yaws: np.ndarray, dxs: np.ndarray, dys: np.ndarray) -> np.ndarray:
@@ -280,7 +280,6 @@ def register_points(points: np.ndarray, reference: np.ndarray, guess: Sequence[f
     normals = _normals(ref_near, tree, k=normal_neighbours)
     best = np.array([g[0] + dxs[a], g[1] + dxs[b], g[2] + yaws[k]])
     Hm = np.zeros((3, 3))
-    inlier = np.zeros(len(pts), bool)
     for _ in range(icp_iterations):
         moved = to_frame(pts, best)
         d_ref, i_ref = tree.query(moved, distance_upper_bound=max_distance_m)

@@ -389,22 +389,26 @@ class Navigator:
         here); the IMU's integrated yaw sees it. The translation stays the walker's leg odometry.
         """
         self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_start))
-        if self.config.navigator.heading_source == "imu" and self._yaw_ref is not None:
-            self.pose[2] = self._imu_heading()
+        self._sync_heading()
 
-    def _imu_heading(self) -> float:
+    def _gyro_bias(self) -> float:
+        """Estimated gyro z bias [rad/s] (0 before calibration)."""
+        return float(np.median(self._gyro_bias_samples)) if self._gyro_bias_samples else 0.0
+
+    def _sync_heading(self) -> None:
+        """Set the heading to the IMU's debiased yaw since the anchor (``heading_source = "imu"``)."""
+        if self.config.navigator.heading_source != "imu" or self._yaw_ref is None:
+            return
         yaw0, t0, heading0 = self._yaw_ref
-        bias = float(np.median(self._gyro_bias_samples)) if self._gyro_bias_samples else 0.0
-        rel = self.io.imu.read().yaw - yaw0 - bias * (self.io.clock.now() - t0)
-        return float((heading0 + rel + math.pi) % (2 * math.pi) - math.pi)
+        rel = self.io.imu.read().yaw - yaw0 - self._gyro_bias() * (self.io.clock.now() - t0)
+        self.pose[2] = float((heading0 + rel + math.pi) % (2 * math.pi) - math.pi)
 
     def _debias(self, delta: np.ndarray, t_start: float) -> np.ndarray:
         """A walker's displacement with the estimated gyro bias taken out of its heading change."""
         if not self._gyro_bias_samples:
             return delta
-        bias = float(np.median(self._gyro_bias_samples))
         out = np.array(delta, float)
-        out[2] -= bias * (self.io.clock.now() - t_start)
+        out[2] -= self._gyro_bias() * (self.io.clock.now() - t_start)
         return out
 
     def _scan(self, rec: CycleRecord) -> list[DepthFrame]:
@@ -464,7 +468,6 @@ class Navigator:
         if self._match_refs:
             m = register_points(pts, np.concatenate(self._match_refs), self.pose,
                                 search_xy_m=self.config.navigator.scan_matching_window_m)
-            rec.stage_ms["scan_matching.points"] = float(len(pts))
             if m.applied:
                 self.pose = m.pose.copy()
                 if self._yaw_ref is not None:
@@ -562,8 +565,7 @@ class Navigator:
             self._emit(rec)
             return rec
         self._last_good_depth_s = self.io.clock.now()
-        if nav.heading_source == "imu" and self._yaw_ref is not None:
-            self.pose[2] = self._imu_heading()  # the body may have turned while the camera panned
+        self._sync_heading()  # the body may have turned while the camera panned
 
         self._goto(NavState.PERCEIVE, f"{len(frames)} views")
         hm = self._perceive(frames, rec)

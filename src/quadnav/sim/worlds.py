@@ -799,6 +799,28 @@ def occupancy_grid(world: World, *, resolution: float = 0.05, margin: float = 0.
     return occ, (float(xmin), float(ymin))
 
 
+def _route_clearance(world: World, caller: str, *, resolution: float,
+                     bounds: tuple[float, float, float, float] | None, max_step_m: float
+                     ) -> tuple[np.ndarray, tuple[float, float], tuple[int, int] | None, tuple[int, int] | None]:
+    """Clearance [m] of each cell to the nearest obstacle (the grid's edge counts as one), the
+    grid's origin, and the start and goal cells (None when off the grid)."""
+    from scipy import ndimage
+
+    if world.goal.position is None:
+        raise InvalidWorld(f"{world.source}: {caller} needs a goal position (this world explores)")
+    occ, origin = occupancy_grid(world, resolution=resolution, bounds=bounds, max_step_m=max_step_m)
+    # Pad with an occupied border so the grid edge acts as a wall.
+    occ = np.pad(occ, 1, constant_values=True)
+    origin = (origin[0] - resolution, origin[1] - resolution)
+    clearance = ndimage.distance_transform_edt(~occ) * resolution
+
+    def cell(xy: tuple[float, float]) -> tuple[int, int] | None:
+        c = (int((xy[0] - origin[0]) // resolution), int((xy[1] - origin[1]) // resolution))
+        return c if 0 <= c[0] < occ.shape[0] and 0 <= c[1] < occ.shape[1] else None
+
+    return clearance, origin, cell((world.robot.x, world.robot.y)), cell(world.goal.position)  # type: ignore[arg-type]
+
+
 def feasible_route(world: World, *, robot_width_m: float = 0.30, margin_m: float = 0.05,
                    resolution: float = 0.05, bounds: tuple[float, float, float, float] | None = None,
                    max_step_m: float = 0.10) -> tuple[np.ndarray, float] | None:
@@ -815,26 +837,14 @@ def feasible_route(world: World, *, robot_width_m: float = 0.30, margin_m: float
     (path, length_m) or None
         ``path`` (K, 2) world x, y [m] of the route's cell centres; its length [m].
     """
-    from scipy import ndimage
     from skimage.graph import MCP_Geometric
 
-    if world.goal.position is None:
-        raise InvalidWorld(f"{world.source}: feasible_route needs a goal position (this world explores)")
-    occ, origin = occupancy_grid(world, resolution=resolution, bounds=bounds, max_step_m=max_step_m)
-    # Pad with an occupied border so the grid edge acts as a wall.
-    occ = np.pad(occ, 1, constant_values=True)
-    origin = (origin[0] - resolution, origin[1] - resolution)
-    clearance = ndimage.distance_transform_edt(~occ) * resolution
+    clearance, origin, s, g = _route_clearance(world, "feasible_route", resolution=resolution, bounds=bounds,
+                                               max_step_m=max_step_m)
     free = clearance > robot_width_m / 2 + margin_m
     costs = np.where(free, 1.0, np.inf)
-
-    def cell(xy: tuple[float, float]) -> tuple[int, int]:
-        return (int((xy[0] - origin[0]) // resolution), int((xy[1] - origin[1]) // resolution))
-
-    s, g = cell((world.robot.x, world.robot.y)), cell(world.goal.position)
-    for c in (s, g):
-        if not (0 <= c[0] < occ.shape[0] and 0 <= c[1] < occ.shape[1]) or not free[c]:
-            return None
+    if s is None or g is None or not (free[s] and free[g]):
+        return None
     mcp = MCP_Geometric(costs, fully_connected=True)
     cum, _ = mcp.find_costs([s], [g])
     if not np.isfinite(cum[g]):
@@ -855,18 +865,9 @@ def widest_corridor_m(world: World, *, resolution: float = 0.025,
     """
     from scipy import ndimage
 
-    if world.goal.position is None:
-        raise InvalidWorld(f"{world.source}: widest_corridor_m needs a goal position (this world explores)")
-    occ, origin = occupancy_grid(world, resolution=resolution, bounds=bounds, max_step_m=max_step_m)
-    occ = np.pad(occ, 1, constant_values=True)
-    origin = (origin[0] - resolution, origin[1] - resolution)
-    clearance = ndimage.distance_transform_edt(~occ) * resolution
-
-    def cell(xy: tuple[float, float]) -> tuple[int, int]:
-        return (int((xy[0] - origin[0]) // resolution), int((xy[1] - origin[1]) // resolution))
-
-    s, g = cell((world.robot.x, world.robot.y)), cell(world.goal.position)  # type: ignore[arg-type]
-    if not all(0 <= c[0] < occ.shape[0] and 0 <= c[1] < occ.shape[1] for c in (s, g)):
+    clearance, _, s, g = _route_clearance(world, "widest_corridor_m", resolution=resolution, bounds=bounds,
+                                          max_step_m=max_step_m)
+    if s is None or g is None:
         return 0.0
     levels = np.unique(clearance[clearance > 0])
     lo, hi = 0, int(np.searchsorted(levels, min(clearance[s], clearance[g]), side="right"))
