@@ -1,0 +1,198 @@
+"""A persistent obstacle map in the odom frame and the route it suggests toward a goal.
+
+The paper rebuilds its map from scratch each scan, robot-centred. That is safe (every plan
+uses only what the camera sees now) but forgetful: a robot that walks toward a goal into a
+cluster of boxes sees, from inside the dead end, only the dead end, and its greedy
+"closest reachable cell to the goal" turns it back in after every look around. An
+:class:`OdomMap` keeps, for every cell seen, what the latest scan saw there (free or
+obstacle) through the robot's own pose estimate, and :meth:`OdomMap.route` plans through it
+optimistically (unseen cells are free at a small extra cost, the D* Lite / frontier view):
+a way known to be blocked stops being the way. The navigator only takes a *direction* from
+it (a look-ahead point on the route); every walk is still planned and checked on the fresh
+scan, so drift in the persistent map can misguide but cannot walk the robot into anything.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadnav.errors import InvalidInput
+from quadnav.types import HeightMap
+
+__all__ = ["OdomMap", "Route"]
+
+UNKNOWN, FREE, OBSTACLE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Route:
+    """A route through an :class:`OdomMap`.
+
+    Attributes
+    ----------
+    xy : ndarray, shape (K, 2)
+        Cell centres from the start to the goal, odom frame [m].
+    length_m : float
+        Length of the route [m].
+    unknown_m : float
+        How much of it runs through cells never seen [m].
+    """
+
+    xy: np.ndarray
+    length_m: float
+    unknown_m: float
+
+    def point_at(self, distance_m: float) -> np.ndarray:
+        """The route's point ``distance_m`` along it from the start (its end if shorter), shape (2,)."""
+        if len(self.xy) == 1:
+            return self.xy[0].copy()
+        seg = np.hypot(*np.diff(self.xy, axis=0).T)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        d = float(np.clip(distance_m, 0.0, s[-1]))
+        k = int(np.clip(np.searchsorted(s, d, side="right") - 1, 0, len(seg) - 1))
+        t = 0.0 if seg[k] == 0 else (d - s[k]) / seg[k]
+        return self.xy[k] + t * (self.xy[k + 1] - self.xy[k])
+
+
+class OdomMap:
+    """What the robot has seen, cell by cell, in the odom frame.
+
+    Parameters
+    ----------
+    bounds : tuple of float
+        (x_min, y_min, x_max, y_max) of the mapped area, odom frame [m]; observations outside
+        are dropped and routes stay inside.
+    resolution : float
+        Cell edge [m].
+
+    Notes
+    -----
+    Each update overwrites the cells the scan saw (latest observation wins), so a wall that
+    odometry drift misplaced is corrected as soon as the cell is seen again; cells the scan
+    did not see (its shadows, the blind zone under the robot) keep what was seen before.
+    """
+
+    def __init__(self, bounds: tuple[float, float, float, float], *, resolution: float = 0.05) -> None:
+        x0, y0, x1, y1 = (float(v) for v in bounds)
+        if not (np.isfinite([x0, y0, x1, y1]).all() and x1 > x0 and y1 > y0):
+            raise InvalidInput(f"OdomMap bounds must be finite (x_min, y_min, x_max, y_max), got {bounds}")
+        if not (np.isfinite(resolution) and resolution > 0):
+            raise InvalidInput(f"OdomMap resolution must be > 0 m, got {resolution}")
+        self.resolution = float(resolution)
+        self.origin = (x0, y0)
+        shape = (max(1, math.ceil((x1 - x0) / resolution)), max(1, math.ceil((y1 - y0) / resolution)))
+        self.state = np.zeros(shape, np.uint8)
+        self.updates = 0
+
+    @classmethod
+    def around(cls, start_xy, goal_xy=None, *, margin_m: float = 4.0, resolution: float = 0.05) -> OdomMap:
+        """A map covering the start, the goal (if any) and ``margin_m`` round both [m]."""
+        pts = np.array([start_xy] + ([] if goal_xy is None else [goal_xy]), float).reshape(-1, 2)
+        lo, hi = pts.min(axis=0) - margin_m, pts.max(axis=0) + margin_m
+        return cls((lo[0], lo[1], hi[0], hi[1]), resolution=resolution)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.state.shape  # type: ignore[return-value]
+
+    def cell_centers(self) -> tuple[np.ndarray, np.ndarray]:
+        """x [m] of the rows and y [m] of the columns, odom frame."""
+        nx, ny = self.shape
+        return (self.origin[0] + (np.arange(nx) + 0.5) * self.resolution,
+                self.origin[1] + (np.arange(ny) + 0.5) * self.resolution)
+
+    def xy_to_cell(self, xy) -> np.ndarray:
+        return np.floor((np.asarray(xy, float) - self.origin) / self.resolution).astype(np.int64)
+
+    def update(self, hm: HeightMap, pose) -> int:
+        """Write a body-frame scan taken at ``pose`` (x, y [m], yaw [rad], odom frame).
+
+        A cell is an obstacle where the scan's cost map would call it one before inflation
+        (walls, ToF obstacles, seen but not walkable) and free where it was seen walkable.
+
+        Returns
+        -------
+        int
+            Number of odom cells written.
+        """
+        from quadnav.planning.costmap import lethal_mask
+
+        pose = np.asarray(pose, float).reshape(3)
+        if not np.isfinite(pose).all():
+            raise InvalidInput(f"pose must be finite, got {pose}")
+        obstacle, unknown = lethal_mask(hm, unknown_is_lethal=False)
+        seen = ~unknown
+        # The odom cells the scan's box can cover: its corners in the odom frame.
+        xs, ys = hm.cell_centers()
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        corners = np.array([[xs[0], ys[0]], [xs[0], ys[-1]], [xs[-1], ys[0]], [xs[-1], ys[-1]]])
+        ocorners = pose[:2] + corners @ np.array([[c, s], [-s, c]])
+        lo = np.clip(self.xy_to_cell(ocorners.min(axis=0)), 0, np.array(self.shape) - 1)
+        hi = np.clip(self.xy_to_cell(ocorners.max(axis=0)) + 1, 0, np.array(self.shape))
+        if np.any(hi <= lo):
+            return 0
+        gx, gy = self.cell_centers()
+        X, Y = np.meshgrid(gx[lo[0]:hi[0]], gy[lo[1]:hi[1]], indexing="ij")
+        dx, dy = X - pose[0], Y - pose[1]
+        cells = hm.xy_to_cell(np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1))
+        ok = hm.in_bounds(cells)
+        i, j = cells[..., 0][ok], cells[..., 1][ok]
+        hit = np.zeros(X.shape, bool)
+        hit[ok] = seen[i, j]
+        value = np.full(X.shape, FREE, np.uint8)
+        obs = np.zeros(X.shape, bool)
+        obs[ok] = obstacle[i, j]
+        value[obs] = OBSTACLE
+        window = self.state[lo[0]:hi[0], lo[1]:hi[1]]
+        window[hit] = value[hit]
+        self.updates += 1
+        return int(hit.sum())
+
+    def route(self, start_xy, goal_xy, *, half_width_m: float, unknown_cost: float = 1.25,
+              clearance_weight: float = 1.0, clearance_scale_m: float = 0.3,
+              start_free_radius_m: float = 0.0) -> Route | None:
+        """Cheapest route from ``start_xy`` to ``goal_xy`` (odom frame [m]), or None.
+
+        Obstacle cells are inflated by ``half_width_m`` (the planner's robot half width plus its
+        safety margin, so the route only uses gaps the local planner would take); unseen cells
+        cost ``unknown_cost`` per metre, seen free ones 1, plus ``clearance_weight`` fading
+        linearly to 0 at ``clearance_scale_m`` beyond the inflation (keeps the route centred).
+        The start and goal cells are always passable (the robot stands on one; the other may be
+        unseen), and so are cells within ``start_free_radius_m`` of the start that are not
+        obstacles themselves (a robot standing near a wall can still leave). Uses scikit-image's geometric minimum-cost path (8-connected).
+        """
+        from scipy import ndimage
+        from skimage.graph import MCP_Geometric
+
+        s, g = self.xy_to_cell(start_xy), self.xy_to_cell(goal_xy)
+        inside = np.array(self.shape)
+        if np.any(s < 0) or np.any(s >= inside) or np.any(g < 0) or np.any(g >= inside):
+            return None
+        obstacle = self.state == OBSTACLE
+        if obstacle.any():
+            clearance = ndimage.distance_transform_edt(~obstacle) * self.resolution
+        else:
+            clearance = np.full(self.shape, np.inf)
+        free_extra = clearance_weight * np.clip(1.0 - (clearance - half_width_m) / clearance_scale_m, 0.0, 1.0)
+        cost = np.where(self.state == UNKNOWN, unknown_cost, 1.0) + free_extra
+        blocked = clearance <= half_width_m
+        if start_free_radius_m > 0:
+            gx, gy = self.cell_centers()
+            sx, sy = self.origin + (s + 0.5) * self.resolution
+            near = np.hypot(gx[:, None] - sx, gy[None, :] - sy) <= start_free_radius_m
+            blocked &= ~(near & ~obstacle)
+        cost[blocked] = np.inf
+        cost[tuple(s)] = cost[tuple(g)] = 1.0
+        mcp = MCP_Geometric(cost, fully_connected=True)
+        cum, _ = mcp.find_costs([tuple(s)], [tuple(g)])
+        if not np.isfinite(cum[tuple(g)]):
+            return None
+        cells = np.asarray(mcp.traceback(tuple(g)), np.int64)
+        xy = np.asarray(self.origin) + (cells + 0.5) * self.resolution
+        step = np.hypot(*np.diff(xy, axis=0).T) if len(xy) > 1 else np.zeros(0)
+        unseen = self.state[cells[:, 0], cells[:, 1]] == UNKNOWN
+        return Route(xy=xy, length_m=float(step.sum()),
+                     unknown_m=float(step[unseen[1:]].sum()) if len(step) else 0.0)

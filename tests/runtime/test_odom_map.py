@@ -1,0 +1,109 @@
+"""OdomMap: scans written through the pose estimate, latest observation wins, routes round known walls."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from quadnav.errors import InvalidInput
+from quadnav.runtime.odom_map import FREE, OBSTACLE, UNKNOWN, OdomMap, Route
+from quadnav.types import HeightMap
+
+
+def _scan(walls=None, unknown=None, n=60, res=0.05):
+    """A body-frame scan n x n cells centred on the robot; ``walls``/``unknown``: body-frame predicates."""
+    xs = -n * res / 2 + (np.arange(n) + 0.5) * res
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    w = np.zeros((n, n), bool) if walls is None else walls(X, Y)
+    u = np.zeros((n, n), bool) if unknown is None else unknown(X, Y) & ~w
+    return HeightMap({"elevation": np.where(w, 0.3, 0.0).astype(np.float32), "walls": w,
+                      "walkable": ~w & ~u, "unknown": u}, res, (-n * res / 2, -n * res / 2))
+
+
+def _state_at(m: OdomMap, xy) -> int:
+    i, j = m.xy_to_cell(xy)
+    return int(m.state[i, j])
+
+
+def test_update_places_walls_through_the_pose():
+    # A wall 0.5 m ahead of a robot at (1, 2) facing +y is at odom (1, 2.5).
+    m = OdomMap((-2.0, -2.0, 4.0, 4.0))
+    scan = _scan(walls=lambda x, y: (np.abs(x - 0.5) < 0.05) & (np.abs(y) < 0.3))
+    written = m.update(scan, (1.0, 2.0, math.pi / 2))
+    assert written > 1000
+    assert _state_at(m, (1.0, 2.5)) == OBSTACLE
+    assert _state_at(m, (1.25, 2.5)) == OBSTACLE and _state_at(m, (0.75, 2.5)) == OBSTACLE
+    assert _state_at(m, (1.0, 2.2)) == FREE
+    assert _state_at(m, (3.5, -1.5)) == UNKNOWN  # beyond the scan
+
+
+def test_latest_observation_wins_and_unseen_cells_keep_the_old_one():
+    m = OdomMap((-2.0, -2.0, 2.0, 2.0))
+    m.update(_scan(walls=lambda x, y: (np.abs(x - 0.5) < 0.05) & (np.abs(y) < 0.05)), (0.0, 0.0, 0.0))
+    assert _state_at(m, (0.5, 0.0)) == OBSTACLE
+    # Seen again, free: the wall was a misplaced one.
+    m.update(_scan(), (0.0, 0.0, 0.0))
+    assert _state_at(m, (0.5, 0.0)) == FREE
+    m.update(_scan(walls=lambda x, y: (np.abs(x - 0.5) < 0.05) & (np.abs(y) < 0.05)), (0.0, 0.0, 0.0))
+    # A scan that does not see the cell (shadowed, blind zone) leaves it alone.
+    m.update(_scan(unknown=lambda x, y: np.hypot(x - 0.5, y) < 0.3), (0.0, 0.0, 0.0))
+    assert _state_at(m, (0.5, 0.0)) == OBSTACLE
+
+
+def test_route_goes_round_a_known_dead_end():
+    # A U of walls open toward the robot, the goal straight behind it: the straight line is blocked,
+    # the route leaves the U round one of its arms.
+    def u_shape(x, y):
+        back = (np.abs(x - 1.0) < 0.05) & (np.abs(y) < 0.8)
+        arms = (np.abs(np.abs(y) - 0.8) < 0.05) & (x > 0.2) & (x < 1.05)
+        return back | arms
+
+    m = OdomMap((-1.0, -3.0, 5.0, 3.0))
+    m.update(_scan(walls=u_shape, n=60), (0.0, 0.0, 0.0))
+    r = m.route((0.0, 0.0), (2.5, 0.0), half_width_m=0.2)
+    assert r is not None
+    assert np.abs(r.xy[:, 1]).max() > 0.8 + 0.2  # round an arm, not through the back wall
+    assert r.length_m > 2.5 + 0.5 and r.unknown_m > 0
+    # Every route cell keeps the half width from every known wall.
+    walls = np.argwhere(m.state == OBSTACLE)
+    wxy = np.asarray(m.origin) + (walls + 0.5) * m.resolution
+    d = np.hypot(r.xy[1:-1, None, 0] - wxy[None, :, 0], r.xy[1:-1, None, 1] - wxy[None, :, 1]).min(axis=1)
+    assert d.min() > 0.2
+
+
+def test_route_is_none_when_the_goal_is_walled_in():
+    ring = lambda x, y: np.abs(np.hypot(x - 0.8, y) - 0.4) < 0.05  # noqa: E731
+    m = OdomMap((-1.5, -1.5, 1.5, 1.5))
+    m.update(_scan(walls=ring), (0.0, 0.0, 0.0))
+    assert m.route((0.0, 0.0), (0.8, 0.0), half_width_m=0.1) is None
+    assert m.route((0.0, 0.0), (9.0, 0.0), half_width_m=0.1) is None  # outside the map
+
+
+def test_start_free_radius_lets_a_robot_leave_a_wall():
+    m = OdomMap((-1.5, -1.5, 3.0, 1.5))
+    m.update(_scan(walls=lambda x, y: np.abs(y - 0.15) < 0.03), (0.0, 0.0, 0.0))  # a wall 0.15 m left
+    assert m.route((0.0, 0.0), (2.5, -0.5), half_width_m=0.2) is None
+    r = m.route((0.0, 0.0), (2.5, -0.5), half_width_m=0.2, start_free_radius_m=0.3)
+    assert r is not None and r.xy[-1, 1] < 0
+
+
+@given(st.floats(0.0, 10.0))
+def test_point_at_lies_on_the_route_at_that_distance(d):
+    r = Route(xy=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]]), length_m=3.0, unknown_m=0.0)
+    p = r.point_at(d)
+    dd = min(d, 3.0)
+    expect = np.array([dd, 0.0]) if dd <= 1.0 else np.array([1.0, dd - 1.0])
+    np.testing.assert_allclose(p, expect, atol=1e-9)
+
+
+def test_bad_input_is_an_error():
+    with pytest.raises(InvalidInput):
+        OdomMap((0.0, 0.0, -1.0, 1.0))
+    with pytest.raises(InvalidInput):
+        OdomMap((0.0, 0.0, 1.0, 1.0), resolution=0.0)
+    with pytest.raises(InvalidInput):
+        OdomMap((0.0, 0.0, 1.0, 1.0)).update(_scan(), (np.nan, 0.0, 0.0))
