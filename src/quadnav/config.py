@@ -174,6 +174,9 @@ class NavigatorConfig:
     memory_scans: int = 3
     memory_radius_m: float = 0.65
     closest_point_recovery: bool = True
+    odom_map: bool = True
+    route_lookahead_m: float = 2.0
+    route_unknown_cost: float = 1.25
     gyro_calibration_s: float = 3.0
     heading_source: Literal["imu", "walker"] = "imu"
     scan_matching: bool = False

@@ -37,6 +37,7 @@ from quadnav.config import Config
 from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading, RangeSensor
 from quadnav.errors import DeviceError, InvalidInput, QuadnavError
 from quadnav.geometry import make_transform, rot_y
+from quadnav.runtime.odom_map import OdomMap, Route
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
 __all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans"]
@@ -137,6 +138,8 @@ class CycleRecord:
     simplified: np.ndarray | None = None
     bezier: BezierPath | None = None
     goal_body: np.ndarray | None = None
+    target_body: np.ndarray | None = None  # what the plan aimed at: the goal, or a point on the route
+    route: np.ndarray | None = None  # (K, 2) odom-frame route through the odom map, when one is kept
     walk: WalkResult | None = None
     vision_ms: float = float("nan")
     plan_ms: float = float("nan")
@@ -272,6 +275,9 @@ class Navigator:
         self._best_cycle = 0
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
+        nav = self.config.navigator
+        self._odom_map = OdomMap.around(self.pose[:2], self.goal) if nav.odom_map and self.goal is not None else None
+        self._route: Route | None = None
         self._match_refs: list[np.ndarray] = []  # obstacle points of the last scans, odom frame
         self._gyro_bias_samples: list[float] = []
         # (IMU yaw, time, heading estimate) at the moment the heading is anchored
@@ -328,9 +334,9 @@ class Navigator:
 
     def _at_closest_point(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
         """True when the planner had to pick another cell than the goal and the robot stands at it."""
-        if self.goal is None or rec.goal_body is None or result.goal_cell is None:
+        if self.goal is None or rec.target_body is None or result.goal_cell is None:
             return False
-        goal_cell = hm.xy_to_cell(rec.goal_body)
+        goal_cell = hm.xy_to_cell(rec.target_body)
         gap = float(np.hypot(*(np.asarray(result.goal_cell) - goal_cell))) * hm.resolution
         there = float(np.hypot(*hm.cell_to_xy(np.asarray(result.goal_cell))))
         return gap > self.goal_tolerance_m + 0.1 and there < 0.4
@@ -346,6 +352,42 @@ class Navigator:
         disc = np.hypot(xs[:, None] - rec.goal_body[0], ys[None, :] - rec.goal_body[1]) <= self.goal_tolerance_m
         seen = disc & ~np.asarray(hm["unknown"], bool)
         return bool(seen.sum() >= 3 and not (seen & np.asarray(hm["walkable"], bool)).any())
+
+    def _half_width_m(self) -> float:
+        return 0.5 * float(self.robot.walking_width_m) + self.config.navigator.safety_margin_m
+
+    def _route_target(self, hm: HeightMap | None) -> np.ndarray | None:
+        """Where to head (odom frame): a point on the odom map's route to the goal, else the goal.
+
+        The point is the farthest one within ``route_lookahead_m`` along the route that ``hm``
+        (this scan, body frame) sees walkable, so the local plan aims along the route and not at
+        an unseen spot behind an obstacle; without a scan, the look-ahead point itself.
+        """
+        self._route = None
+        if self.goal is None or self._odom_map is None or self._odom_map.updates == 0:
+            return self.goal
+        nav = self.config.navigator
+        route = self._odom_map.route(self.pose[:2], self.goal, half_width_m=self._half_width_m(),
+                                     unknown_cost=nav.route_unknown_cost,
+                                     start_free_radius_m=nav.blind_zone_radius_m)
+        self._route = route
+        if route is None:
+            return self.goal
+        if route.length_m <= nav.route_lookahead_m:
+            return self.goal
+        if hm is None:
+            return route.point_at(nav.route_lookahead_m)
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(route.xy, axis=0).T))])
+        pts = route.xy[along <= nav.route_lookahead_m]
+        cells = hm.xy_to_cell(np.array([_to_body(self.pose, p) for p in pts]))
+        ok = hm.in_bounds(cells)
+        walkable = np.zeros(len(pts), bool)
+        walkable[ok] = np.asarray(hm["walkable"], bool)[cells[ok, 0], cells[ok, 1]]
+        if "unknown" in hm:
+            walkable[ok] &= ~np.asarray(hm["unknown"], bool)[cells[ok, 0], cells[ok, 1]]
+        if not walkable.any():
+            return route.point_at(nav.route_lookahead_m)
+        return pts[np.flatnonzero(walkable)[-1]]
 
     def _tilt_stop_check(self) -> str:
         return "tilt" if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg) else ""
@@ -491,7 +533,13 @@ class Navigator:
         # The robot's own footprint and the camera's near-field blind zone are never observed:
         # free unless the ToF or the map says otherwise. Odometry drift and the swing of a turning
         # body: keep safety_margin_m more than half the walking width from obstacles.
-        half_width = 0.5 * float(self.robot.walking_width_m) + nav.safety_margin_m
+        half_width = self._half_width_m()
+        t0 = time.perf_counter()
+        target = self._route_target(hm)
+        if target is not None:
+            goal_body = _to_body(self.pose, target)
+        rec.target_body = goal_body
+        rec.route = None if self._route is None else self._route.xy
         cfg = replace(cfg, robot_half_width_m=half_width, robot_half_length_m=0.5 * float(self.robot.walking_length_m),
                       inflation_radius_m=max(cfg.inflation_radius_m, half_width),
                       start_free_radius_m=max(cfg.start_free_radius_m, nav.blind_zone_radius_m))
@@ -500,7 +548,6 @@ class Navigator:
             # but unseen or blocked: the reachable free cell closest to it (the next scans decide).
             inside = bool(hm.in_bounds(hm.xy_to_cell(goal_body)))
             cfg = replace(cfg, goal_policy="nearest" if inside else "project")
-        t0 = time.perf_counter()
         pp = plan_from_config(hm, (0.0, 0.0), goal_body, cfg)
         if pp.result.status is PlanStatus.INVALID_GOAL and cfg.goal_policy == "project":
             # No free border cell is reachable toward the goal: get as close to it as the map allows.
@@ -529,12 +576,13 @@ class Navigator:
         if self.goal is not None and self.goal_distance_m() > nav.goal_margin * self.goal_tolerance_m:
             # The scan covers about +-80 deg; a goal outside it would pull the plan to the wrong
             # border, so face it first.
-            g = _to_body(self.pose, self.goal)
+            g = _to_body(self.pose, self._route_target(None))
             bearing = math.atan2(g[1], g[0])
             if self._turned_away:
                 self._turned_away = False  # a recovery turn looks away on purpose: scan there first
             elif abs(bearing) > math.radians(nav.face_goal_deg):
-                self._log("turn", f"turning {math.degrees(bearing):+.0f} deg to face the goal")
+                self._log("turn", f"turning {math.degrees(bearing):+.0f} deg to face the goal"
+                          + ("" if self._route is None else " along the odom map's route"))
                 t_move = self.io.clock.now()
                 wr = self.io.walker.turn(float(np.clip(bearing, -math.pi / 2, math.pi / 2)),
                                          stop_check=self._tilt_stop_check)
@@ -578,6 +626,8 @@ class Navigator:
             hm = self._recall(hm)
             rec.heightmap = hm
             self._remember(hm)
+        if self._odom_map is not None:
+            self._odom_map.update(hm, self.pose)
 
         self._goto(NavState.PLAN, "height map ready")
         pp = self._plan(hm, rec)
@@ -617,7 +667,7 @@ class Navigator:
         to_walk = min(nav.max_walk_m, max(nav.walk_fraction * length, min(length, nav.min_walk_m)))
         if self.goal is not None and pp.result.status is PlanStatus.SUCCESS:
             # Near the goal: walk to it rather than a fraction of the way.
-            if np.hypot(*rec.goal_body) <= nav.max_walk_m:
+            if np.hypot(*rec.goal_body) <= nav.max_walk_m and np.allclose(rec.goal_body, rec.target_body):
                 to_walk = min(length, nav.max_walk_m)
         try:
             t_move = self.io.clock.now()
@@ -696,7 +746,7 @@ class Navigator:
     def _unexplored_bearing(self, hm: HeightMap | None) -> float:
         """Bearing (body frame) to turn to: toward the goal if any, else the least-seen side."""
         if self.goal is not None:
-            g = _to_body(self.pose, self.goal)
+            g = _to_body(self.pose, self._route_target(None))
             ang = math.atan2(g[1], g[0])
             if abs(ang) > math.radians(30):
                 return float(np.clip(ang, -math.pi / 2, math.pi / 2))
