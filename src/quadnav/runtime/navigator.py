@@ -139,7 +139,7 @@ class CycleRecord:
     bezier: BezierPath | None = None
     goal_body: np.ndarray | None = None
     target_body: np.ndarray | None = None  # what the plan aimed at: the goal, or a point on the route
-    route: np.ndarray | None = None  # (K, 2) odom-frame route through the odom map, when one is kept
+    route: np.ndarray | None = None  # (K, 2) the odom map's route to the goal, body frame at the scan
     walk: WalkResult | None = None
     vision_ms: float = float("nan")
     plan_ms: float = float("nan")
@@ -278,6 +278,7 @@ class Navigator:
         nav = self.config.navigator
         self._odom_map = OdomMap.around(self.pose[:2], self.goal) if nav.odom_map and self.goal is not None else None
         self._route: Route | None = None
+        self._route_exit_m: float | None = None  # in route mode: leave it once this close to the goal
         self._match_refs: list[np.ndarray] = []  # obstacle points of the last scans, odom frame
         self._gyro_bias_samples: list[float] = []
         # (IMU yaw, time, heading estimate) at the moment the heading is anchored
@@ -357,22 +358,20 @@ class Navigator:
         return 0.5 * float(self.robot.walking_width_m) + self.config.navigator.safety_margin_m
 
     def _route_target(self, hm: HeightMap | None) -> np.ndarray | None:
-        """Where to head (odom frame): a point on the odom map's route to the goal, else the goal.
+        """Where to head (odom frame): the goal, or in route mode a point on the odom map's route.
 
         The point is the farthest one within ``route_lookahead_m`` along the route that ``hm``
         (this scan, body frame) sees walkable, so the local plan aims along the route and not at
         an unseen spot behind an obstacle; without a scan, the look-ahead point itself.
         """
         self._route = None
-        if self.goal is None or self._odom_map is None or self._odom_map.updates == 0:
+        if self.goal is None or self._route_exit_m is None:
             return self.goal
-        nav = self.config.navigator
-        route = self._odom_map.route(self.pose[:2], self.goal, half_width_m=self._half_width_m(),
-                                     unknown_cost=nav.route_unknown_cost,
-                                     start_free_radius_m=nav.blind_zone_radius_m)
+        route = self._find_route()
         self._route = route
         if route is None:
             return self.goal
+        nav = self.config.navigator
         if route.length_m <= nav.route_lookahead_m:
             return self.goal
         if hm is None:
@@ -388,6 +387,29 @@ class Navigator:
         if not walkable.any():
             return route.point_at(nav.route_lookahead_m)
         return pts[np.flatnonzero(walkable)[-1]]
+
+    def _find_route(self) -> Route | None:
+        """The odom map's route to the goal, or None (no map, no route, or too long a detour)."""
+        if self.goal is None or self._odom_map is None or self._odom_map.updates == 0:
+            return None
+        nav = self.config.navigator
+        route = self._odom_map.route(self.pose[:2], self.goal, half_width_m=self._half_width_m(),
+                                     hard_half_width_m=self._half_width_m() - 0.5 * nav.safety_margin_m,
+                                     unknown_cost=nav.route_unknown_cost,
+                                     start_free_radius_m=nav.blind_zone_radius_m)
+        if route is None or route.length_m > self.goal_distance_m() + nav.route_max_detour_m:
+            return None  # round the course's end walls, say: not a detour worth walking blind
+        return route
+
+    def _enter_route_mode(self, why: str) -> bool:
+        """Follow the odom map's route until past this point; False when there is none."""
+        if self._route_exit_m is not None or self._find_route() is None:
+            return False
+        self._route_exit_m = self.goal_distance_m() - 0.3
+        self._best_cycle = len(self.cycles) - 1  # a detour walks away from the goal for a while
+        self._log("route", f"{why}: following the odom map's route round what it has seen",
+                  exit_goal_distance_m=self._route_exit_m)
+        return True
 
     def _tilt_stop_check(self) -> str:
         return "tilt" if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg) else ""
@@ -539,7 +561,7 @@ class Navigator:
         if target is not None:
             goal_body = _to_body(self.pose, target)
         rec.target_body = goal_body
-        rec.route = None if self._route is None else self._route.xy
+        rec.route = None if self._route is None else np.array([_to_body(self.pose, p) for p in self._route.xy])
         cfg = replace(cfg, robot_half_width_m=half_width, robot_half_length_m=0.5 * float(self.robot.walking_length_m),
                       inflation_radius_m=max(cfg.inflation_radius_m, half_width),
                       start_free_radius_m=max(cfg.start_free_radius_m, nav.blind_zone_radius_m))
@@ -643,6 +665,14 @@ class Navigator:
             return rec
         blocked = self._goal_blocked(hm, rec, pp.result)
         closest = not blocked and self._at_closest_point(hm, rec, pp.result)
+        if closest and self._enter_route_mode("at the closest reachable point to the goal"):
+            # A dead end the greedy plan walked into: the odom map still holds its walls.
+            pp = self._plan(hm, rec)
+            if not pp.result.ok or pp.bezier is None:
+                self._recover(rec, pp.result.status, pp.result.message)
+                self._emit(rec)
+                return rec
+            closest = self._at_closest_point(hm, rec, pp.result)
         if blocked or closest:
             self._goal_blocked_count += 1
             if self._goal_blocked_count >= 2 and not blocked and nav.closest_point_recovery and \
@@ -693,6 +723,9 @@ class Navigator:
             self._log("safety", "ToF obstacle closer than the stop distance: stopped, re-scanning",
                       range_m=self.io.tof.read().range_m)
         self._check_done()
+        if self._route_exit_m is not None and self.goal_distance_m() < self._route_exit_m:
+            self._route_exit_m = None
+            self._log("route", "past the dead end: heading for the goal again")
         if self.goal is not None and self.state is not NavState.STOPPED:
             # Walking about without getting closer (goal unreachable, e.g. a blocked course) is stuck.
             d = self.goal_distance_m()
@@ -722,6 +755,8 @@ class Navigator:
         nav = self.config.navigator
         self._no_path_tries += 1
         self._goto(NavState.RECOVER, f"plan {status}: {message}")
+        if self.goal is not None:
+            self._enter_route_mode("no way seen toward the goal")
         if self._no_path_tries > nav.max_no_path_tries:
             self._stop(NavStatus.STUCK, f"no path after {nav.max_no_path_tries} recovery attempts")
             return

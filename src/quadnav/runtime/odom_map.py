@@ -153,16 +153,22 @@ class OdomMap:
 
     def route(self, start_xy, goal_xy, *, half_width_m: float, unknown_cost: float = 1.25,
               clearance_weight: float = 1.0, clearance_scale_m: float = 0.3,
-              start_free_radius_m: float = 0.0) -> Route | None:
+              start_free_radius_m: float = 0.0, hard_half_width_m: float | None = None,
+              narrow_cost: float = 4.0) -> Route | None:
         """Cheapest route from ``start_xy`` to ``goal_xy`` (odom frame [m]), or None.
 
         Obstacle cells are inflated by ``half_width_m`` (the planner's robot half width plus its
-        safety margin, so the route only uses gaps the local planner would take); unseen cells
+        safety margin, so the route only uses gaps the local planner would take). With
+        ``hard_half_width_m`` (smaller) only that clearance is lethal and cells between the two
+        cost ``narrow_cost`` extra per metre: walls accumulated from many scans through a drifting
+        pose are a little fatter than the truth, so a gap they nearly close stays a last resort
+        instead of vanishing. Unseen cells
         cost ``unknown_cost`` per metre, seen free ones 1, plus ``clearance_weight`` fading
         linearly to 0 at ``clearance_scale_m`` beyond the inflation (keeps the route centred).
         The start and goal cells are always passable (the robot stands on one; the other may be
         unseen), and so are cells within ``start_free_radius_m`` of the start that are not
-        obstacles themselves (a robot standing near a wall can still leave). Uses scikit-image's geometric minimum-cost path (8-connected).
+        obstacles themselves (a robot standing near a wall can still leave). Uses scikit-image's
+        geometric minimum-cost path (8-connected).
         """
         from scipy import ndimage
         from skimage.graph import MCP_Geometric
@@ -178,7 +184,9 @@ class OdomMap:
             clearance = np.full(self.shape, np.inf)
         free_extra = clearance_weight * np.clip(1.0 - (clearance - half_width_m) / clearance_scale_m, 0.0, 1.0)
         cost = np.where(self.state == UNKNOWN, unknown_cost, 1.0) + free_extra
-        blocked = clearance <= half_width_m
+        hard = half_width_m if hard_half_width_m is None else min(hard_half_width_m, half_width_m)
+        cost[(clearance > hard) & (clearance <= half_width_m)] += narrow_cost
+        blocked = clearance <= hard
         if start_free_radius_m > 0:
             gx, gy = self.cell_centers()
             sx, sy = self.origin + (s + 0.5) * self.resolution

@@ -39,10 +39,12 @@ def figure_png(fig: Any, dpi: int = 90) -> str:
 
 
 def draw_heightmap(ax: Any, hm: Any, *, raw: np.ndarray | None = None, simplified: np.ndarray | None = None,
-                   curve: np.ndarray | None = None, goal: np.ndarray | None = None, title: str = "") -> None:
+                   curve: np.ndarray | None = None, goal: np.ndarray | None = None, route: np.ndarray | None = None,
+                   target: np.ndarray | None = None, title: str = "") -> None:
     """Draw a height map (x up, y to the left, as seen from above) with optional paths.
 
-    Paths are (N, 2) arrays in the map's frame [m].
+    Paths are (N, 2) arrays in the map's frame [m]; ``route`` is the odom map's route to the goal
+    and ``target`` the point the plan aimed at, when that is not the goal.
     """
     elev = np.asarray(hm["elevation"], float)
     nx, ny = elev.shape
@@ -59,13 +61,16 @@ def draw_heightmap(ax: Any, hm: Any, *, raw: np.ndarray | None = None, simplifie
     if "walls" in hm:
         over[np.asarray(hm["walls"], bool)] = (0.9, 0.1, 0.1, 1.0)
     ax.imshow(np.flipud(np.fliplr(over)), extent=extent, interpolation="nearest")
-    for pts, style, label in ((raw, "w-", "A* cells"), (simplified, "co--", "RDP"), (curve, "m-", "Bezier")):
+    for pts, style, label in ((route, "y:", "odom-map route"), (raw, "w-", "A* cells"), (simplified, "co--", "RDP"),
+                              (curve, "m-", "Bezier")):
         if pts is not None and len(pts):
             p = np.asarray(pts)
             ax.plot(-p[:, 1], p[:, 0], style, lw=1.4, ms=3, label=label)
     ax.plot([0], [0], marker=(3, 0, 0), color="orange", ms=12, label="robot")
     if goal is not None and np.all(np.isfinite(goal)):
         ax.plot([-goal[1]], [goal[0]], "r*", ms=12, label="goal")
+    if target is not None and (goal is None or not np.allclose(target, goal)):
+        ax.plot([-target[1]], [target[0]], "yX", ms=9, label="aimed at")
     ax.set_xlabel("-y [m] (left is left)")
     ax.set_ylabel("x [m] (forward)")
     ax.set_title(title, fontsize=9)
@@ -196,14 +201,16 @@ def write_report(path: str | Path, *, title: str, metrics: dict[str, Any], world
 
     parts.append("<h2>Cycles: height maps and paths</h2><p>Each map is in the robot's body frame at the "
                  "scan (x forward, up the page). Grey: unknown / shadowed; red: walls; white: raw A* cells; "
-                 "cyan: RDP; magenta: Bezier curve.</p><div class='grid'>")
+                 "cyan: RDP; magenta: Bezier curve; yellow dots: the route through the persistent odom map "
+                 "and the point on it the plan aimed at.</p><div class='grid'>")
     for c in cycles:
         if c.heightmap is None:
             continue
         fig, ax = plt.subplots(figsize=(4.6, 4.2))
         curve = c.bezier.sample(16) if c.bezier is not None else None
         draw_heightmap(ax, c.heightmap, raw=c.raw_path, simplified=c.simplified, curve=curve,
-                       goal=c.goal_body, title=f"cycle {c.index}: {c.plan_status}")
+                       goal=c.goal_body, route=getattr(c, "route", None), target=getattr(c, "target_body", None),
+                       title=f"cycle {c.index}: {c.plan_status}")
         walked = "" if c.walk is None else f", walked {c.walk.distance_m:.2f} m"
         parts.append(f"<figure><img width='370' src='{figure_png(fig, 70)}'><figcaption>cycle {c.index} at "
                      f"t = {c.t_start_s:.1f} s: vision {c.vision_ms:.1f} ms, plan {c.plan_ms:.1f} ms{walked}"
