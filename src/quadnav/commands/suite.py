@@ -19,6 +19,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", default="runs/suite", help="per-run reports go here")
     p.add_argument("--config", metavar="C.toml", help="configuration overrides (see quadnav dump-config)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="runs in parallel (processes); 1 = in order")
+    p.add_argument("--route-width", type=float, default=None, metavar="M",
+                   help="width [m] of the route every random world keeps open (default: the robot's walking width "
+                        "plus twice the navigator's safety margin, the narrowest gap its planner enters; "
+                        "0.30 gives the worlds of quadnav 0.1's suite)")
 
 
 def _one(job: tuple) -> dict:
@@ -50,13 +54,23 @@ def run(args: argparse.Namespace) -> int:
         worlds += [(p.stem, load_world(p)) for p in sorted(folder.glob("*.toml"))]
     elif args.random == 0:
         raise InvalidInput(f"{folder}: no such worlds folder")
-    worlds += [(f"random-{args.seed + i}", random_world(args.seed + i)) for i in range(args.random)]
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     if args.jobs < 1:
         raise InvalidInput(f"--jobs must be >= 1, got {args.jobs}")
-    from quadnav.config import load_config
+    from quadnav.config import Config, load_config
+    from quadnav.robots import load_robot
 
     config = load_config(args.config) if args.config else None
+    route_width = args.route_width
+    if route_width is None:
+        nav = (config or Config()).navigator
+        route_width = load_robot(nav.robot).walking_width_m + 2 * nav.safety_margin_m
+    if not (route_width > 0):
+        raise InvalidInput(f"--route-width must be > 0 m, got {route_width}")
+    if args.random:
+        print(f"random worlds keep a route {route_width:.3f} m wide open (--route-width)")
+    worlds += [(f"random-{args.seed + i}", random_world(args.seed + i, robot_width_m=route_width))
+               for i in range(args.random)]
     # How narrow each world is: a failure in a gap narrower than the robot needs is not the planner's.
     corridors = {name: None if world.goal.explore else
                  widest_corridor_m(world, bounds=random_course_bounds() if name.startswith("random-") else None)
@@ -98,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
     print("\n".join(lines))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({"runs": results, "success_rate": summary, "table": lines},
+        Path(args.json).write_text(json.dumps({"runs": results, "success_rate": summary, "table": lines,
+                                                "route_width_m": route_width},
                                               indent=2, default=str) + "\n")
     return 0
