@@ -178,9 +178,6 @@ class NavigatorConfig:
     route_lookahead_m: float = 2.0
     route_unknown_cost: float = 1.25
     route_max_detour_m: float = 3.0
-    narrow_passages: bool = False
-    narrow_margin_m: float = 0.05
-    narrow_walk_m: float = 0.4
     gyro_calibration_s: float = 3.0
     heading_source: Literal["imu", "walker"] = "imu"
     scan_matching: bool = False

@@ -107,3 +107,33 @@ def test_bad_input_is_an_error():
         OdomMap((0.0, 0.0, 1.0, 1.0), resolution=0.0)
     with pytest.raises(InvalidInput):
         OdomMap((0.0, 0.0, 1.0, 1.0)).update(_scan(), (np.nan, 0.0, 0.0))
+
+
+def test_recall_obstacles_fills_only_unseen_cells_near_the_robot():
+    m = OdomMap((-2.0, -2.0, 2.0, 2.0))
+    # Seen from the origin: a wall 0.3 m to the left of the robot (y = 0.3) and one 1 m ahead.
+    m.update(_scan(walls=lambda x, y: ((np.abs(y - 0.3) < 0.03) & (np.abs(x) < 0.2)) |
+                   ((np.abs(x - 1.0) < 0.03) & (np.abs(y) < 0.2))), (0.0, 0.0, 0.0))
+    # Now the robot has turned 90 deg left and sees nothing within 0.6 m (its blind zone).
+    now = _scan(unknown=lambda x, y: np.hypot(x, y) < 0.6)
+    out = m.recall_obstacles(now, (0.0, 0.0, math.pi / 2), radius_m=0.6)
+    xs, ys = out.cell_centers()
+    i, j = np.nonzero(out["walls"])
+    assert len(i) > 0 and out.meta["odom_recalled_cells"] == len(i)
+    # The left wall (odom y = 0.3) is 0.3 m ahead of the turned robot; the far one is not recalled.
+    assert np.allclose(xs[i], 0.3, atol=0.06) and np.all(np.abs(ys[j]) < 0.25)
+    assert not out["unknown"][i, j].any() and not out["walkable"][i, j].any()
+    # Nothing unseen: nothing recalled, the same map back.
+    seen = _scan()
+    assert m.recall_obstacles(seen, (0.0, 0.0, math.pi / 2), radius_m=0.6) is seen
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_route_keeps_to_the_way_it_took_round_a_symmetric_obstacle(side):
+    m = OdomMap((-1.0, -2.0, 4.0, 2.0))
+    m.update(_scan(walls=lambda x, y: (np.abs(x - 1.0) < 0.1) & (np.abs(y) < 0.4), n=60), (0.0, 0.0, 0.0))
+    last = np.array([[0.0, 0.0], [1.0, side * 0.9], [2.0, 0.0]])
+    r = m.route((0.0, 0.0), (2.0, 0.0), half_width_m=0.2, prefer_xy=last)
+    assert r is not None
+    mid = r.xy[np.argmin(np.abs(r.xy[:, 0] - 1.0))]
+    assert np.sign(mid[1]) == side

@@ -278,8 +278,8 @@ class Navigator:
         nav = self.config.navigator
         self._odom_map = OdomMap.around(self.pose[:2], self.goal) if nav.odom_map and self.goal is not None else None
         self._route: Route | None = None
+        self._last_route: Route | None = None  # the route kept to (see OdomMap.route's prefer_xy)
         self._route_exit_m: float | None = None  # in route mode: leave it once this close to the goal
-        self._narrow_exit_m: float | None = None  # in narrow mode: the same
         self._match_refs: list[np.ndarray] = []  # obstacle points of the last scans, odom frame
         self._gyro_bias_samples: list[float] = []
         # (IMU yaw, time, heading estimate) at the moment the heading is anchored
@@ -332,7 +332,12 @@ class Navigator:
         del self._memory[:-self.config.navigator.memory_scans]
 
     def _recall(self, hm: HeightMap) -> HeightMap:
-        return recall_scans(hm, self.pose, self._memory, radius_m=self.config.navigator.memory_radius_m)
+        nav = self.config.navigator
+        out = recall_scans(hm, self.pose, self._memory, radius_m=nav.memory_radius_m)
+        if self._route_exit_m is not None and self._odom_map is not None:
+            # A detour turns about next to walls seen scans ago; keep them in the blind zone.
+            out = self._odom_map.recall_obstacles(out, self.pose, radius_m=nav.memory_radius_m)
+        return out
 
     def _at_closest_point(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
         """True when the planner had to pick another cell than the goal and the robot stands at it."""
@@ -355,34 +360,8 @@ class Navigator:
         seen = disc & ~np.asarray(hm["unknown"], bool)
         return bool(seen.sum() >= 3 and not (seen & np.asarray(hm["walkable"], bool)).any())
 
-    def _margin_m(self) -> float:
-        nav = self.config.navigator
-        return nav.narrow_margin_m if self._narrow_exit_m is not None else nav.safety_margin_m
-
     def _half_width_m(self) -> float:
-        return 0.5 * float(self.robot.walking_width_m) + self._margin_m()
-
-    def _enter_narrow_mode(self, why: str) -> bool:
-        """Last resort before ``stuck``: plan with ``narrow_margin_m`` and walk short steps.
-
-        Gaps between the robot's width and its width plus twice the safety margin are walkable
-        but closed to the normal plan. Everything else (ToF stop, scan before each short walk)
-        stays; the normal margin returns once the robot is 0.5 m closer to the goal.
-        """
-        nav = self.config.navigator
-        if not nav.narrow_passages or self.goal is None or self._narrow_exit_m is not None or \
-                nav.narrow_margin_m >= nav.safety_margin_m:
-            return False
-        self._narrow_exit_m = self.goal_distance_m() - 0.5
-        self._no_path_tries = 0
-        self._goal_blocked_count = 0
-        self._wide_scan = False
-        self._recover_sign = 0.0
-        self._best_cycle = len(self.cycles) - 1
-        self._log("narrow", f"{why}: planning with a {nav.narrow_margin_m:.2f} m margin (was "
-                  f"{nav.safety_margin_m:.2f} m) in walks of at most {nav.narrow_walk_m:.2f} m",
-                  exit_goal_distance_m=self._narrow_exit_m)
-        return True
+        return 0.5 * float(self.robot.walking_width_m) + self.config.navigator.safety_margin_m
 
     def _route_target(self, hm: HeightMap | None) -> np.ndarray | None:
         """Where to head (odom frame): the goal, or in route mode a point on the odom map's route.
@@ -422,17 +401,22 @@ class Navigator:
         nav = self.config.navigator
         route = self._odom_map.route(self.pose[:2], self.goal, half_width_m=self._half_width_m(),
                                      unknown_cost=nav.route_unknown_cost,
-                                     start_free_radius_m=nav.blind_zone_radius_m)
+                                     start_free_radius_m=nav.blind_zone_radius_m,
+                                     prefer_xy=None if self._last_route is None else self._last_route.xy)
         if route is None or route.length_m > self.goal_distance_m() + nav.route_max_detour_m:
             return None  # round the course's end walls, say: not a detour worth walking blind
+        self._last_route = route
         return route
 
     def _enter_route_mode(self, why: str) -> bool:
         """Follow the odom map's route until past this point; False when there is none."""
-        if self._route_exit_m is not None or self._find_route() is None:
+        route = None if self._route_exit_m is not None else self._find_route()
+        if route is None:
             return False
         self._route_exit_m = self.goal_distance_m() - 0.3
-        self._best_cycle = len(self.cycles) - 1  # a detour walks away from the goal for a while
+        self._last_route = route
+        # A detour walks away from the goal for a while: progress is measured along the route.
+        self._best_goal_distance, self._best_cycle = route.length_m, len(self.cycles) - 1
         self._log("route", f"{why}: following the odom map's route round what it has seen",
                   exit_goal_distance_m=self._route_exit_m)
         return True
@@ -709,10 +693,6 @@ class Navigator:
                               "looking for another way")
                 self._emit(rec)
                 return rec
-            if self._goal_blocked_count >= 2 and not blocked and \
-                    self._enter_narrow_mode("at the closest reachable point to the goal after recovering"):
-                self._emit(rec)
-                return rec
             if self._goal_blocked_count >= 2:
                 self._stop(NavStatus.STUCK, "the goal cannot be reached: it lies inside an obstacle or behind "
                            f"one, and the robot stands at the closest reachable point, {self.goal_distance_m():.2f} m "
@@ -729,8 +709,6 @@ class Navigator:
             # Near the goal: walk to it rather than a fraction of the way.
             if np.hypot(*rec.goal_body) <= nav.max_walk_m and np.allclose(rec.goal_body, rec.target_body):
                 to_walk = min(length, nav.max_walk_m)
-        if self._narrow_exit_m is not None:
-            to_walk = min(to_walk, nav.narrow_walk_m)
         try:
             t_move = self.io.clock.now()
             wr = self.io.walker.walk(pp.bezier, distance_m=to_walk, heightmap=hm, stop_check=self._tof_stop_check)
@@ -757,13 +735,14 @@ class Navigator:
         self._check_done()
         if self._route_exit_m is not None and self.goal_distance_m() < self._route_exit_m:
             self._route_exit_m = None
+            self._last_route = None
+            self._best_goal_distance, self._best_cycle = self.goal_distance_m(), rec.index
             self._log("route", "past the dead end: heading for the goal again")
-        if self._narrow_exit_m is not None and self.goal_distance_m() < self._narrow_exit_m:
-            self._narrow_exit_m = None
-            self._log("narrow", f"through: back to the {nav.safety_margin_m:.2f} m margin")
         if self.goal is not None and self.state is not NavState.STOPPED:
             # Walking about without getting closer (goal unreachable, e.g. a blocked course) is stuck.
-            d = self.goal_distance_m()
+            # On a detour, closer means a shorter way left along the route.
+            route = self._find_route() if self._route_exit_m is not None else None
+            d = self.goal_distance_m() if route is None else route.length_m
             if d < self._best_goal_distance - 0.2:
                 self._best_goal_distance, self._best_cycle = d, rec.index
             elif rec.index - self._best_cycle >= nav.no_progress_cycles:
@@ -793,8 +772,7 @@ class Navigator:
         if self.goal is not None:
             self._enter_route_mode("no way seen toward the goal")
         if self._no_path_tries > nav.max_no_path_tries:
-            if not self._enter_narrow_mode(f"no path after {nav.max_no_path_tries} recovery attempts"):
-                self._stop(NavStatus.STUCK, f"no path after {nav.max_no_path_tries} recovery attempts")
+            self._stop(NavStatus.STUCK, f"no path after {nav.max_no_path_tries} recovery attempts")
             return
         if not self._wide_scan:
             self._wide_scan = True

@@ -151,23 +151,54 @@ class OdomMap:
         self.updates += 1
         return int(hit.sum())
 
+    def recall_obstacles(self, hm: HeightMap, pose, *, radius_m: float) -> HeightMap:
+        """Mark as walls the cells of ``hm`` (body frame at ``pose``) that it did not see, that lie
+        within ``radius_m`` [m] of the robot and that this map holds as obstacles.
+
+        Returns ``hm`` itself when nothing is recalled, else a copy with ``walls``, ``walkable``,
+        ``unknown`` and ``recalled`` updated (``meta["odom_recalled_cells"]`` counts them).
+        """
+        pose = np.asarray(pose, float).reshape(3)
+        xs, ys = hm.cell_centers()
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        unknown = np.asarray(hm["unknown"], bool)
+        cand = unknown & (np.hypot(X, Y) <= radius_m)
+        if not cand.any():
+            return hm
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        ox, oy = pose[0] + c * X[cand] - s * Y[cand], pose[1] + s * X[cand] + c * Y[cand]
+        cells = self.xy_to_cell(np.stack([ox, oy], axis=-1))
+        ok = np.all((cells >= 0) & (cells < np.array(self.shape)), axis=-1)
+        hit = np.zeros(len(ox), bool)
+        hit[ok] = self.state[cells[ok, 0], cells[ok, 1]] == OBSTACLE
+        if not hit.any():
+            return hm
+        walls = np.zeros(hm.shape, bool)
+        walls[cand] = hit
+        recalled = walls | (np.asarray(hm["recalled"], bool) if "recalled" in hm else False)
+        out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | walls,
+                             walkable=np.asarray(hm["walkable"], bool) & ~walls,
+                             unknown=unknown & ~walls, recalled=recalled)
+        out.meta["odom_recalled_cells"] = int(walls.sum())
+        return out
+
     def route(self, start_xy, goal_xy, *, half_width_m: float, unknown_cost: float = 1.25,
               clearance_weight: float = 1.0, clearance_scale_m: float = 0.3,
-              start_free_radius_m: float = 0.0, hard_half_width_m: float | None = None,
-              narrow_cost: float = 4.0) -> Route | None:
+              start_free_radius_m: float = 0.0, prefer_xy=None, prefer_discount: float = 0.3,
+              prefer_radius_m: float = 0.2) -> Route | None:
         """Cheapest route from ``start_xy`` to ``goal_xy`` (odom frame [m]), or None.
 
         Obstacle cells are inflated by ``half_width_m`` (the planner's robot half width plus its
-        safety margin, so the route only uses gaps the local planner would take). With
-        ``hard_half_width_m`` (smaller) only that clearance is lethal and cells between the two
-        cost ``narrow_cost`` extra per metre: walls accumulated from many scans through a drifting
-        pose are a little fatter than the truth, so a gap they nearly close stays a last resort
-        instead of vanishing. Unseen cells
+        safety margin, so the route only uses gaps the local planner would take); unseen cells
         cost ``unknown_cost`` per metre, seen free ones 1, plus ``clearance_weight`` fading
         linearly to 0 at ``clearance_scale_m`` beyond the inflation (keeps the route centred).
         The start and goal cells are always passable (the robot stands on one; the other may be
         unseen), and so are cells within ``start_free_radius_m`` of the start that are not
-        obstacles themselves (a robot standing near a wall can still leave). Uses scikit-image's
+        obstacles themselves (a robot standing near a wall can still leave). Cells within
+        ``prefer_radius_m`` of ``prefer_xy`` ((K, 2) odom [m], the last route) cost
+        ``prefer_discount`` less: with walls that come and go a cell or two between scans, two
+        ways round an obstacle can swap places as the cheaper, and a robot that turns toward each
+        in turn goes nowhere. Uses scikit-image's
         geometric minimum-cost path (8-connected).
         """
         from scipy import ndimage
@@ -184,9 +215,15 @@ class OdomMap:
             clearance = np.full(self.shape, np.inf)
         free_extra = clearance_weight * np.clip(1.0 - (clearance - half_width_m) / clearance_scale_m, 0.0, 1.0)
         cost = np.where(self.state == UNKNOWN, unknown_cost, 1.0) + free_extra
-        hard = half_width_m if hard_half_width_m is None else min(hard_half_width_m, half_width_m)
-        cost[(clearance > hard) & (clearance <= half_width_m)] += narrow_cost
-        blocked = clearance <= hard
+        if prefer_xy is not None and len(prefer_xy):
+            pc = self.xy_to_cell(np.asarray(prefer_xy, float).reshape(-1, 2))
+            pc = pc[np.all((pc >= 0) & (pc < inside), axis=1)]
+            if len(pc):
+                mask = np.ones(self.shape, bool)
+                mask[pc[:, 0], pc[:, 1]] = False
+                near = ndimage.distance_transform_edt(mask) * self.resolution <= prefer_radius_m
+                cost[near] *= 1.0 - prefer_discount
+        blocked = clearance <= half_width_m
         if start_free_radius_m > 0:
             gx, gy = self.cell_centers()
             sx, sy = self.origin + (s + 0.5) * self.resolution
