@@ -178,6 +178,7 @@ class NavigatorConfig:
     route_lookahead_m: float = 2.0
     route_unknown_cost: float = 1.25
     route_max_detour_m: float = 3.0
+    route_recall_radius_m: float = 1.5
     gyro_calibration_s: float = 3.0
     heading_source: Literal["imu", "walker"] = "imu"
     scan_matching: bool = False

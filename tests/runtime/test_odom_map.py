@@ -109,14 +109,14 @@ def test_bad_input_is_an_error():
         OdomMap((0.0, 0.0, 1.0, 1.0)).update(_scan(), (np.nan, 0.0, 0.0))
 
 
-def test_recall_obstacles_fills_only_unseen_cells_near_the_robot():
+def test_recall_fills_only_unseen_cells_near_the_robot():
     m = OdomMap((-2.0, -2.0, 2.0, 2.0))
     # Seen from the origin: a wall 0.3 m to the left of the robot (y = 0.3) and one 1 m ahead.
     m.update(_scan(walls=lambda x, y: ((np.abs(y - 0.3) < 0.03) & (np.abs(x) < 0.2)) |
                    ((np.abs(x - 1.0) < 0.03) & (np.abs(y) < 0.2))), (0.0, 0.0, 0.0))
     # Now the robot has turned 90 deg left and sees nothing within 0.6 m (its blind zone).
     now = _scan(unknown=lambda x, y: np.hypot(x, y) < 0.6)
-    out = m.recall_obstacles(now, (0.0, 0.0, math.pi / 2), radius_m=0.6)
+    out = m.recall(now, (0.0, 0.0, math.pi / 2), radius_m=0.6, free=False)
     xs, ys = out.cell_centers()
     i, j = np.nonzero(out["walls"])
     assert len(i) > 0 and out.meta["odom_recalled_cells"] == len(i)
@@ -125,7 +125,11 @@ def test_recall_obstacles_fills_only_unseen_cells_near_the_robot():
     assert not out["unknown"][i, j].any() and not out["walkable"][i, j].any()
     # Nothing unseen: nothing recalled, the same map back.
     seen = _scan()
-    assert m.recall_obstacles(seen, (0.0, 0.0, math.pi / 2), radius_m=0.6) is seen
+    assert m.recall(seen, (0.0, 0.0, math.pi / 2), radius_m=0.6) is seen
+    # With free cells too: the rest of the blind zone was seen free from the origin.
+    both = m.recall(now, (0.0, 0.0, math.pi / 2), radius_m=0.6)
+    assert (both["walls"] == out["walls"]).all()
+    assert both["walkable"][np.asarray(now["unknown"], bool) & ~np.asarray(out["walls"], bool)].all()
 
 
 @pytest.mark.parametrize("side", [-1.0, 1.0])

@@ -335,8 +335,10 @@ class Navigator:
         nav = self.config.navigator
         out = recall_scans(hm, self.pose, self._memory, radius_m=nav.memory_radius_m)
         if self._route_exit_m is not None and self._odom_map is not None:
-            # A detour turns about next to walls seen scans ago; keep them in the blind zone.
-            out = self._odom_map.recall_obstacles(out, self.pose, radius_m=nav.memory_radius_m)
+            # A detour starts in a dead end, where the views are blocked and the map is mostly
+            # unknown: what the odom map saw of the way in (and of the walls beside the robot)
+            # lets the plan lead back out.
+            out = self._odom_map.recall(out, self.pose, radius_m=nav.route_recall_radius_m)
         return out
 
     def _at_closest_point(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:

@@ -151,9 +151,10 @@ class OdomMap:
         self.updates += 1
         return int(hit.sum())
 
-    def recall_obstacles(self, hm: HeightMap, pose, *, radius_m: float) -> HeightMap:
-        """Mark as walls the cells of ``hm`` (body frame at ``pose``) that it did not see, that lie
-        within ``radius_m`` [m] of the robot and that this map holds as obstacles.
+    def recall(self, hm: HeightMap, pose, *, radius_m: float, free: bool = True) -> HeightMap:
+        """Fill the cells of ``hm`` (body frame at ``pose``) that it did not see, within ``radius_m``
+        [m] of the robot, with what this map holds there: obstacles become walls and, with
+        ``free``, seen-free cells become walkable.
 
         Returns ``hm`` itself when nothing is recalled, else a copy with ``walls``, ``walkable``,
         ``unknown`` and ``recalled`` updated (``meta["odom_recalled_cells"]`` counts them).
@@ -169,17 +170,21 @@ class OdomMap:
         ox, oy = pose[0] + c * X[cand] - s * Y[cand], pose[1] + s * X[cand] + c * Y[cand]
         cells = self.xy_to_cell(np.stack([ox, oy], axis=-1))
         ok = np.all((cells >= 0) & (cells < np.array(self.shape)), axis=-1)
-        hit = np.zeros(len(ox), bool)
-        hit[ok] = self.state[cells[ok, 0], cells[ok, 1]] == OBSTACLE
-        if not hit.any():
-            return hm
+        state = np.full(len(ox), UNKNOWN, np.uint8)
+        state[ok] = self.state[cells[ok, 0], cells[ok, 1]]
         walls = np.zeros(hm.shape, bool)
-        walls[cand] = hit
-        recalled = walls | (np.asarray(hm["recalled"], bool) if "recalled" in hm else False)
+        walls[cand] = state == OBSTACLE
+        open_ = np.zeros(hm.shape, bool)
+        if free:
+            open_[cand] = state == FREE
+        filled = walls | open_
+        if not filled.any():
+            return hm
+        recalled = filled | (np.asarray(hm["recalled"], bool) if "recalled" in hm else False)
         out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | walls,
-                             walkable=np.asarray(hm["walkable"], bool) & ~walls,
-                             unknown=unknown & ~walls, recalled=recalled)
-        out.meta["odom_recalled_cells"] = int(walls.sum())
+                             walkable=(np.asarray(hm["walkable"], bool) | open_) & ~walls,
+                             unknown=unknown & ~filled, recalled=recalled)
+        out.meta["odom_recalled_cells"] = int(filled.sum())
         return out
 
     def route(self, start_xy, goal_xy, *, half_width_m: float, unknown_cost: float = 1.25,
