@@ -45,6 +45,21 @@ def test_single_box_reaches_goal_and_writes_metrics(tmp_path):
     assert {"state", "walk"} <= kinds
 
 
+def test_dead_end_is_left_by_the_odom_map_route():
+    # The greedy plan walks into the U; the rebuilt-each-scan map then shows only the dead end.
+    world = load_world(EXAMPLES / "dead_end.toml")
+    res = run_world(world, seed=0, out_dir=None, video=False, max_time_s=400)
+    m = res.metrics
+    assert m["status"] == "reached" and m["reached_goal"], m
+    assert m["collisions"] == 0 and m["falls"] == 0, m
+    routes = [e["message"] for e in res.navigator.events if e["kind"] == "route"]
+    assert routes and "following the odom map's route" in routes[0] and "past the dead end" in routes[-1]
+    # Without the odom map the same run ends stuck in the U.
+    cfg = config_from_dict({"navigator": {"odom_map": False}})
+    base = run_world(world, seed=0, out_dir=None, video=False, max_time_s=400, config=cfg)
+    assert base.metrics["status"] == "stuck" and not base.metrics["reached_goal"]
+
+
 def test_camera_dropout_stops_as_sensor_fault(tmp_path):
     cfg = config_from_dict({"navigator": {"sensor_timeout_s": 1.0}})
     res = run_world(_corridor([]), seed=1, out_dir=None, video=False, config=cfg, max_time_s=120,
@@ -101,11 +116,13 @@ def test_suite_reports_each_world_with_its_corridor(tmp_path):
     from quadnav.cli import main
 
     out = tmp_path / "suite.json"
+    # --route-width 0.30: the generator of the first suite, whose seed 326 has a 0.45 m bottleneck.
     assert main(["suite", "--worlds", str(tmp_path / "none"), "--random", "1", "--seed", "326", "--modes",
-                 "additive", "--max-time", "8", "--json", str(out), "--out", str(tmp_path / "runs")]) == 0
+                 "additive", "--max-time", "8", "--json", str(out), "--out", str(tmp_path / "runs"),
+                 "--route-width", "0.30"]) == 0
     data = json.loads(out.read_text())
     (run,) = data["runs"]
-    assert run["name"] == "random-326" and run["mode"] == "additive"
+    assert run["name"] == "random-326" and run["mode"] == "additive" and data["route_width_m"] == 0.30
     assert run["corridor_m"] == pytest.approx(0.45, abs=0.03)  # one of the narrow ones
     assert run["status"] in ("timeout", "stuck") and run["success"] is False
     assert any("corridor" in line for line in data["table"])

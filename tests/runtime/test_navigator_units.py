@@ -155,3 +155,25 @@ def test_heading_follows_the_imu_through_rotations_the_walker_misses(source):
     nav._integrate(WalkResult(np.zeros(3), 0.0), clock.now())
     if source == "imu":
         assert nav.pose[2] == pytest.approx(0.5 + math.pi - 0.2 - 2 * math.pi, abs=1e-6)
+
+
+def test_blind_zone_walls_close_a_low_box_top_next_to_the_blind_zone():
+    from quadnav.runtime.navigator import blind_zone_walls
+
+    # A 0.18 m box top seen 0.45-0.7 m ahead whose near face lies in the unseen blind zone (0.5 m).
+    n = 40
+    xs = -1.0 + (np.arange(n) + 0.5) * 0.05
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    unknown = np.hypot(X, Y) < 0.5
+    top = (X > 0.3) & (X < 0.7) & (np.abs(Y) < 0.2) & ~unknown
+    elev = np.where(unknown, np.nan, np.where(top, 0.18, 0.0)).astype(np.float32)
+    walls = np.zeros((n, n), bool)
+    hm = HeightMap({"elevation": elev, "walls": walls, "walkable": ~unknown, "unknown": unknown}, 0.05, (-1.0, -1.0))
+    out = blind_zone_walls(hm, radius_m=0.5, max_step_m=0.095)
+    new = np.asarray(out["walls"], bool)
+    assert new.any() and not (new & ~top).any()  # only box-top cells, only those touching the zone
+    assert out.meta["blind_zone_walls"] == new.sum() and not (np.asarray(out["walkable"]) & new).any()
+    # A step the robot climbs (8 cm) is no wall, nor is anything away from the blind zone.
+    low = hm.with_layers(elevation=np.where(top, 0.08, elev).astype(np.float32))
+    assert blind_zone_walls(low, radius_m=0.5, max_step_m=0.095) is low
+    assert blind_zone_walls(hm, radius_m=0.2, max_step_m=0.095) is hm

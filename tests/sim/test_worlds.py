@@ -17,7 +17,9 @@ from quadnav.sim.worlds import (
     feasible_route,
     load_world,
     parse_world,
+    random_course_bounds,
     random_world,
+    widest_corridor_m,
     world_to_dict,
     world_to_spec,
     world_to_toml,
@@ -192,6 +194,15 @@ def test_random_world_deterministic_and_feasible(seed):
     line = shapely.LineString(path)
     for poly in a.obstacle_polygons():
         assert poly.distance(line) >= 0.15
+
+
+@pytest.mark.parametrize("seed", [326, 328, 331])
+def test_random_world_keeps_the_route_width_it_is_asked_for(seed):
+    # Seeds whose bottleneck is 0.45-0.49 m with the 0.30 m default: asked for the spotmicro's
+    # planning width (0.214 m walking width + 2 x 0.12 m safety margin), they keep that open.
+    bounds = random_course_bounds()
+    assert widest_corridor_m(random_world(seed), bounds=bounds) < 0.5
+    assert widest_corridor_m(random_world(seed, robot_width_m=0.454), bounds=bounds) >= 0.454
 
 
 def test_random_world_differs_between_seeds_and_places_boxes():

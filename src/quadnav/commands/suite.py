@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--route-width", type=float, default=None, metavar="M",
                    help="width [m] of the route every random world keeps open (default: the robot's walking width "
                         "plus twice the navigator's safety margin, the narrowest gap its planner enters; "
-                        "0.30 gives the worlds of quadnav 0.1's suite)")
+                        "0.30, random_world's own default, gives the worlds of the earlier docs/results)")
 
 
 def _one(job: tuple) -> dict:

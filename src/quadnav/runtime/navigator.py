@@ -10,6 +10,13 @@ Localisation between scans is the robot's own: the pose estimate (the ``odom`` f
 starts at the known start pose) is updated only from what the walker reports (IMU yaw + leg
 odometry). Ground truth never enters this module.
 
+Route mode
+----------
+Plans are local (the paper's robot-centred map, rebuilt each scan). An :class:`OdomMap` keeps
+what every scan saw through the pose estimate; at a dead end (standing at the closest
+reachable point to the goal, or no path at all) the navigator follows a route through it
+(logged as ``route`` events) until it is 0.3 m closer to the goal than where it entered.
+
 States and terminal statuses
 ----------------------------
 ``SCAN -> PERCEIVE -> PLAN -> WALK -> SCAN ...``; ``RECOVER`` after a failed plan (spot turn
@@ -40,7 +47,8 @@ from quadnav.geometry import make_transform, rot_y
 from quadnav.runtime.odom_map import OdomMap, Route
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
-__all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans"]
+__all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans",
+           "blind_zone_walls"]
 
 
 class NavState(enum.StrEnum):
@@ -220,6 +228,45 @@ def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray,
     return out
 
 
+def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float) -> HeightMap:
+    """Walls where a seen cell next to the unseen blind zone stands more than a step above the floor.
+
+    The planner takes the blind zone round the robot (the camera never sees it) as floor at the
+    robot's own level, since the robot stands there. The walls layer compares seen neighbours
+    only, so the near face of a low box whose foot lies in the blind zone has no wall, and its
+    flat top reads as walkable: the plan would step from the blind zone onto a 15-20 cm box.
+
+    Parameters
+    ----------
+    hm : HeightMap
+        Body-frame scan (robot at the origin), ``elevation`` [m] above the floor.
+    radius_m : float
+        Radius of the blind zone [m] (``navigator.blind_zone_radius_m``).
+    max_step_m : float
+        Highest step the robot climbs [m] (the walls threshold).
+
+    Returns
+    -------
+    HeightMap
+        ``hm`` itself when no cell qualifies, else a copy with those cells added to ``walls``
+        and removed from ``walkable`` (``meta["blind_zone_walls"]`` counts them).
+    """
+    from scipy import ndimage
+
+    elev = np.asarray(hm["elevation"], float)
+    unknown = np.isnan(elev) | (np.asarray(hm["unknown"], bool) if "unknown" in hm else False)
+    xs, ys = hm.cell_centers()
+    zone = unknown & (np.hypot(xs[:, None], ys[None, :]) <= radius_m)
+    ring = ndimage.binary_dilation(zone, structure=np.ones((3, 3), bool)) & ~unknown
+    high = ring & (np.nan_to_num(elev, nan=0.0) > max_step_m)
+    if not high.any():
+        return hm
+    out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | high,
+                         walkable=np.asarray(hm["walkable"], bool) & ~high)
+    out.meta["blind_zone_walls"] = int(high.sum())
+    return out
+
+
 class Navigator:
     """Drive one robot from scan to goal (or through exploration), cycle by cycle.
 
@@ -335,10 +382,9 @@ class Navigator:
         nav = self.config.navigator
         out = recall_scans(hm, self.pose, self._memory, radius_m=nav.memory_radius_m)
         if self._route_exit_m is not None and self._odom_map is not None:
-            # A detour starts in a dead end, where the views are blocked and the map is mostly
-            # unknown: what the odom map saw of the way in (and of the walls beside the robot)
-            # lets the plan lead back out.
-            out = self._odom_map.recall(out, self.pose, radius_m=nav.route_recall_radius_m)
+            # A detour turns about in a dead end, next to walls the blocked views no longer see.
+            # (Only obstacles: a recalled free cell would stay unplannable, its elevation unseen.)
+            out = self._odom_map.recall(out, self.pose, radius_m=nav.route_recall_radius_m, free=False)
         return out
 
     def _at_closest_point(self, hm: HeightMap, rec: CycleRecord, result: Any) -> bool:
@@ -663,6 +709,9 @@ class Navigator:
         if self._odom_map is not None:
             self._odom_map.update(hm, self.pose)
 
+        hm = blind_zone_walls(hm, radius_m=nav.blind_zone_radius_m,
+                              max_step_m=self._perception.settings["max_step_m"])
+        rec.heightmap = hm
         self._goto(NavState.PLAN, "height map ready")
         pp = self._plan(hm, rec)
         if not pp.result.ok or pp.bezier is None:
@@ -749,7 +798,8 @@ class Navigator:
                 self._best_goal_distance, self._best_cycle = d, rec.index
             elif rec.index - self._best_cycle >= nav.no_progress_cycles:
                 self._stop(NavStatus.STUCK, f"no progress toward the goal in {nav.no_progress_cycles} cycles "
-                           f"(closest {self._best_goal_distance:.2f} m)")
+                           f"({'shortest route' if route is not None else 'closest'} "
+                           f"{self._best_goal_distance:.2f} m)")
         recent = [c.walk.distance_m for c in self.cycles[-nav.stall_cycles:] if c.walk is not None]
         if self.state is not NavState.STOPPED and len(recent) == nav.stall_cycles and sum(recent) < 0.05:
             self._recover(rec, PlanStatus.NO_PATH, f"no progress in {nav.stall_cycles} cycles")
