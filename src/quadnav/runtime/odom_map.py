@@ -187,27 +187,15 @@ class OdomMap:
         out.meta["odom_recalled_cells"] = int(filled.sum())
         return out
 
-    def route(self, start_xy, goal_xy, *, half_width_m: float, unknown_cost: float = 1.25,
-              clearance_weight: float = 1.0, clearance_scale_m: float = 0.3,
-              start_free_radius_m: float = 0.0, prefer_xy=None, prefer_discount: float = 0.3,
-              prefer_radius_m: float = 0.2) -> Route | None:
-        """Cheapest route from ``start_xy`` to ``goal_xy`` (odom frame [m]), or None.
+    def route_costs(self, start_xy, goal_xy, *, half_width_m: float, unknown_cost: float = 1.25,
+                    clearance_weight: float = 1.0, clearance_scale_m: float = 0.3,
+                    start_free_radius_m: float = 0.0, prefer_xy=None, prefer_discount: float = 0.3,
+                    prefer_radius_m: float = 0.2) -> np.ndarray | None:
+        """The per-cell cost [1/m] :meth:`route` searches (``inf`` blocked), shape ``self.shape``.
 
-        Obstacle cells are inflated by ``half_width_m`` (the planner's robot half width plus its
-        safety margin, so the route only uses gaps the local planner would take); unseen cells
-        cost ``unknown_cost`` per metre, seen free ones 1, plus ``clearance_weight`` fading
-        linearly to 0 at ``clearance_scale_m`` beyond the inflation (keeps the route centred).
-        The start and goal cells are always passable (the robot stands on one; the other may be
-        unseen), and so are cells within ``start_free_radius_m`` of the start that are not
-        obstacles themselves (a robot standing near a wall can still leave). Cells within
-        ``prefer_radius_m`` of ``prefer_xy`` ((K, 2) odom [m], the last route) cost
-        ``prefer_discount`` less: with walls that come and go a cell or two between scans, two
-        ways round an obstacle can swap places as the cheaper, and a robot that turns toward each
-        in turn goes nowhere. Uses scikit-image's
-        geometric minimum-cost path (8-connected).
+        None when the start or the goal lies outside the map. See :meth:`route` for the terms.
         """
         from scipy import ndimage
-        from skimage.graph import MCP_Geometric
 
         s, g = self.xy_to_cell(start_xy), self.xy_to_cell(goal_xy)
         inside = np.array(self.shape)
@@ -236,6 +224,30 @@ class OdomMap:
             blocked &= ~(near & ~obstacle)
         cost[blocked] = np.inf
         cost[tuple(s)] = cost[tuple(g)] = 1.0
+        return cost
+
+    def route(self, start_xy, goal_xy, *, half_width_m: float, **cost_options) -> Route | None:
+        """Cheapest route from ``start_xy`` to ``goal_xy`` (odom frame [m]), or None.
+
+        Obstacle cells are inflated by ``half_width_m`` (the planner's robot half width plus its
+        safety margin, so the route only uses gaps the local planner would take); unseen cells
+        cost ``unknown_cost`` per metre, seen free ones 1, plus ``clearance_weight`` fading
+        linearly to 0 at ``clearance_scale_m`` beyond the inflation (keeps the route centred).
+        The start and goal cells are always passable (the robot stands on one; the other may be
+        unseen), and so are cells within ``start_free_radius_m`` of the start that are not
+        obstacles themselves (a robot standing near a wall can still leave). Cells within
+        ``prefer_radius_m`` of ``prefer_xy`` ((K, 2) odom [m], the last route) cost
+        ``prefer_discount`` less: with walls that come and go a cell or two between scans, two
+        ways round an obstacle can swap places as the cheaper, and a robot that turns toward each
+        in turn goes nowhere. ``cost_options`` are those of :meth:`route_costs`. Uses
+        scikit-image's geometric minimum-cost path (8-connected, diagonals cost sqrt 2).
+        """
+        from skimage.graph import MCP_Geometric
+
+        cost = self.route_costs(start_xy, goal_xy, half_width_m=half_width_m, **cost_options)
+        if cost is None:
+            return None
+        s, g = self.xy_to_cell(start_xy), self.xy_to_cell(goal_xy)
         mcp = MCP_Geometric(cost, fully_connected=True)
         cum, _ = mcp.find_costs([tuple(s)], [tuple(g)])
         if not np.isfinite(cum[tuple(g)]):
