@@ -43,17 +43,22 @@ from quadnav.types import HeightMap
 __all__ = ["shadow_sweep", "infer_occlusion"]
 
 
-def _cell_geometry(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
-                   sensor_xy: tuple[float, float]):
-    """Per cell: range and bearing of its centre from the sensor, the bearings of its angular span
-    (flat), and whether it contains the sensor (the reference is ``_cell_geometry_reference``)."""
+def _centre_offsets(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
+                    sensor_xy: tuple[float, float]):
+    """Per cell: x and y offsets [m] of its centre from the sensor, their range and bearing."""
     nx, ny = shape
     xs = origin[0] + (np.arange(nx) + 0.5) * resolution - sensor_xy[0]
     ys = origin[1] + (np.arange(ny) + 0.5) * resolution - sensor_xy[1]
     dx = np.broadcast_to(xs[:, None], shape)
     dy = np.broadcast_to(ys[None, :], shape)
-    r = np.hypot(dx, dy)
-    theta = np.arctan2(dy, dx)
+    return dx, dy, np.hypot(dx, dy), np.arctan2(dy, dx)
+
+
+def _cell_geometry(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
+                   sensor_xy: tuple[float, float]):
+    """Per cell: range and bearing of its centre from the sensor, the bearings of its angular span
+    (flat), and whether it contains the sensor (the reference is ``_cell_geometry_reference``)."""
+    dx, dy, r, theta = _centre_offsets(shape, resolution, origin, sensor_xy)
     half = resolution / 2.0
     # numpy's arctan2 (the reference's values to the last bit); the wrapping and min / max in one pass
     corners = [np.arctan2(dy + sy, dx + sx).ravel() for sx in (-half, half) for sy in (-half, half)]
@@ -68,13 +73,7 @@ def _cell_geometry(shape: tuple[int, int], resolution: float, origin: tuple[floa
 def _cell_geometry_reference(shape: tuple[int, int], resolution: float, origin: tuple[float, float],
                              sensor_xy: tuple[float, float]):
     """:func:`_cell_geometry` in plain numpy (spans as (nx, ny) arrays)."""
-    nx, ny = shape
-    xs = origin[0] + (np.arange(nx) + 0.5) * resolution - sensor_xy[0]
-    ys = origin[1] + (np.arange(ny) + 0.5) * resolution - sensor_xy[1]
-    dx = np.broadcast_to(xs[:, None], shape)
-    dy = np.broadcast_to(ys[None, :], shape)
-    r = np.hypot(dx, dy)
-    theta = np.arctan2(dy, dx)
+    dx, dy, r, theta = _centre_offsets(shape, resolution, origin, sensor_xy)
     half = resolution / 2.0
     lo = np.full(shape, np.inf)
     hi = np.full(shape, -np.inf)

@@ -165,10 +165,11 @@ def _pose_compose(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
 
 
 def _to_body(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Odom-frame point(s) ``xy`` (shape (..., 2)) in the body frame at ``pose``."""
     x, y, th = pose
     d = np.asarray(xy, float) - (x, y)
     c, s = math.cos(th), math.sin(th)
-    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
 
 
 def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray, HeightMap]], *,
@@ -430,9 +431,8 @@ class Navigator:
             return self.goal
         if hm is None:
             return route.point_at(nav.route_lookahead_m)
-        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(route.xy, axis=0).T))])
-        pts = route.xy[along <= nav.route_lookahead_m]
-        cells = hm.xy_to_cell(np.array([_to_body(self.pose, p) for p in pts]))
+        pts = route.xy[route.cumulative_m() <= nav.route_lookahead_m]
+        cells = hm.xy_to_cell(_to_body(self.pose, pts))
         ok = hm.in_bounds(cells)
         walkable = np.zeros(len(pts), bool)
         walkable[ok] = np.asarray(hm["walkable"], bool)[cells[ok, 0], cells[ok, 1]]
@@ -619,7 +619,7 @@ class Navigator:
         if target is not None:
             goal_body = _to_body(self.pose, target)
         rec.target_body = goal_body
-        rec.route = None if self._route is None else np.array([_to_body(self.pose, p) for p in self._route.xy])
+        rec.route = None if self._route is None else _to_body(self.pose, self._route.xy)
         cfg = replace(cfg, robot_half_width_m=half_width, robot_half_length_m=0.5 * float(self.robot.walking_length_m),
                       inflation_radius_m=max(cfg.inflation_radius_m, half_width),
                       start_free_radius_m=max(cfg.start_free_radius_m, nav.blind_zone_radius_m))

@@ -45,12 +45,16 @@ class Route:
     length_m: float
     unknown_m: float
 
+    def cumulative_m(self) -> np.ndarray:
+        """Distance [m] along the route to each of its points, shape (K,), starting at 0."""
+        return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.xy, axis=0).T))])
+
     def point_at(self, distance_m: float) -> np.ndarray:
         """The route's point ``distance_m`` along it from the start (its end if shorter), shape (2,)."""
         if len(self.xy) == 1:
             return self.xy[0].copy()
-        seg = np.hypot(*np.diff(self.xy, axis=0).T)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
+        s = self.cumulative_m()
+        seg = np.diff(s)
         d = float(np.clip(distance_m, 0.0, s[-1]))
         k = int(np.clip(np.searchsorted(s, d, side="right") - 1, 0, len(seg) - 1))
         t = 0.0 if seg[k] == 0 else (d - s[k]) / seg[k]
@@ -142,10 +146,8 @@ class OdomMap:
         i, j = cells[..., 0][ok], cells[..., 1][ok]
         hit = np.zeros(X.shape, bool)
         hit[ok] = seen[i, j]
-        value = np.full(X.shape, FREE, np.uint8)
-        obs = np.zeros(X.shape, bool)
-        obs[ok] = obstacle[i, j]
-        value[obs] = OBSTACLE
+        value = np.zeros(X.shape, np.uint8)
+        value[ok] = np.where(obstacle, OBSTACLE, FREE)[i, j]
         window = self.state[lo[0]:hi[0], lo[1]:hi[1]]
         window[hit] = value[hit]
         self.updates += 1
