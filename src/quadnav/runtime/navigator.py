@@ -45,6 +45,7 @@ from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading
 from quadnav.errors import DeviceError, InvalidInput, QuadnavError
 from quadnav.geometry import make_transform, rot_y
 from quadnav.runtime.odom_map import OdomMap, Route
+from quadnav.runtime.turn_room import backup_distance_m, clearance_m, room_behind_m
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
 __all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans",
@@ -323,8 +324,8 @@ class Navigator:
         self._best_cycle = 0
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
-        nav = self.config.navigator
-        self._odom_map = OdomMap.around(self.pose[:2], self.goal) if nav.odom_map and self.goal is not None else None
+        # Always kept: spot turns take their clearance from it; ``odom_map`` switches route mode.
+        self._odom_map = OdomMap.around(self.pose[:2], self.goal)
         self._route: Route | None = None
         self._last_route: Route | None = None  # the route kept to (see OdomMap.route's prefer_xy)
         self._route_exit_m: float | None = None  # in route mode: leave it once this close to the goal
@@ -382,7 +383,7 @@ class Navigator:
     def _recall(self, hm: HeightMap) -> HeightMap:
         nav = self.config.navigator
         out = recall_scans(hm, self.pose, self._memory, radius_m=nav.memory_radius_m)
-        if self._route_exit_m is not None and self._odom_map is not None:
+        if self._route_exit_m is not None:
             # A detour turns about in a dead end, next to walls the blocked views no longer see.
             # (Only obstacles: a recalled free cell would stay unplannable, its elevation unseen.)
             out = self._odom_map.recall(out, self.pose, radius_m=nav.route_recall_radius_m, free=False)
@@ -444,7 +445,7 @@ class Navigator:
 
     def _find_route(self) -> Route | None:
         """The odom map's route to the goal, or None (no map, no route, or too long a detour)."""
-        if self.goal is None or self._odom_map is None or self._odom_map.updates == 0:
+        if self.goal is None or not self.config.navigator.odom_map or self._odom_map.updates == 0:
             return None
         nav = self.config.navigator
         route = self._odom_map.route(self.pose[:2], self.goal, half_width_m=self._half_width_m(),
@@ -468,6 +469,66 @@ class Navigator:
         self._log("route", f"{why}: following the odom map's route round what it has seen",
                   exit_goal_distance_m=self._route_exit_m)
         return True
+
+    def _make_turn_room(self, angle_rad: float) -> str:
+        """Back up before a spot turn by ``angle_rad`` if an obstacle is inside the turning circle.
+
+        Returns "" (room enough, nothing done, or backing up would not help), "backed" or
+        "fell" (the navigator stopped). Needs a walker with ``back_up``.
+        """
+        nav = self.config.navigator
+        back_up = getattr(self.io.walker, "back_up", None)
+        if abs(angle_rad) < 1e-6 or back_up is None or nav.max_backup_m <= 0:
+            return ""
+        need = nav.turn_clearance_m
+        pts = self._odom_map.obstacles_near(self.pose[:2], need + nav.max_backup_m + 0.3)
+        here = clearance_m(pts, self.pose[:2])
+        if here >= need:
+            return ""
+        d = backup_distance_m(pts, self.pose, need_m=need, max_m=nav.max_backup_m, **self._backup_band())
+        if not d > 0:
+            self._log("warning", f"an obstacle is {here:.2f} m from the body centre, inside the "
+                      f"{need:.2f} m a spot turn sweeps, and backing up does not help; turning anyway")
+            return ""
+        self._log("safety", f"obstacle {here:.2f} m from the body centre, inside the {need:.2f} m a "
+                  f"spot turn sweeps: backing up {d:.2f} m first", clearance_m=here, backup_m=d)
+        return self._do_back_up(d)
+
+    def _back_out(self, want_m: float) -> bool:
+        """Back up to about ``want_m`` [m] straight (as far as the odom map shows room behind).
+
+        Used when everything ahead is closer than the stereo minimum range: every view is then
+        invalid and turning on the spot there sees nothing new. False when nothing was done.
+        """
+        nav = self.config.navigator
+        back_up = getattr(self.io.walker, "back_up", None)
+        if back_up is None or nav.max_backup_m <= 0:
+            return False
+        pts = self._odom_map.obstacles_near(self.pose[:2], nav.max_backup_m + 0.5)
+        room = room_behind_m(pts, self.pose, **self._backup_band())
+        d = float(min(want_m, nav.max_backup_m, room))
+        if d < 0.05:
+            return False
+        self._log("safety", f"views blocked closer than the stereo minimum range: backing up {d:.2f} m",
+                  backup_m=d)
+        return self._do_back_up(d) == "backed"
+
+    def _backup_band(self) -> dict[str, float]:
+        """The robot's extent behind its centre and to each side [m], for backing up."""
+        return {"rear_m": 0.5 * float(self.robot.walking_length_m) + 0.06,
+                "half_width_m": 0.5 * float(self.robot.walking_width_m) + 0.02}
+
+    def _do_back_up(self, d: float) -> str:
+        nav = self.config.navigator
+        t_move = self.io.clock.now()
+        wr = self.io.walker.back_up(d, stop_check=self._tilt_stop_check)
+        self._integrate(wr, t_move)
+        self.distance_walked_m += wr.distance_m
+        if wr.stopped == "tilt" or wr.max_tilt_rad > math.radians(nav.tilt_limit_deg) or not self._tilt_ok():
+            if self.state is not NavState.STOPPED:
+                self._stop(NavStatus.FELL, "tilt while backing up")
+            return "fell"
+        return "backed"
 
     def _tilt_stop_check(self) -> str:
         return "tilt" if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg) else ""
@@ -663,9 +724,11 @@ class Navigator:
             elif abs(bearing) > math.radians(nav.face_goal_deg):
                 self._log("turn", f"turning {math.degrees(bearing):+.0f} deg to face the goal"
                           + ("" if self._route is None else " along the odom map's route"))
+                angle = float(np.clip(bearing, -math.pi / 2, math.pi / 2))
+                if self._make_turn_room(angle) == "fell":
+                    return rec
                 t_move = self.io.clock.now()
-                wr = self.io.walker.turn(float(np.clip(bearing, -math.pi / 2, math.pi / 2)),
-                                         stop_check=self._tilt_stop_check)
+                wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)
                 self._integrate(wr, t_move)
                 if wr.stopped == "tilt" or not self._tilt_ok():
                     if self.state is not NavState.STOPPED:
@@ -680,6 +743,9 @@ class Navigator:
             if near:
                 # Everything closer than the stereo minimum range: an obstacle, not a dead camera.
                 self._last_good_depth_s = self.io.clock.now()
+                if self._back_out(self.config.camera.min_depth_m - rec.tof.range_m + 0.1):
+                    self._emit(rec)
+                    return rec
                 self._recover(rec, PlanStatus.NO_PATH,
                               f"views blocked by something {rec.tof.range_m:.2f} m ahead (ToF)")
                 self._emit(rec)
@@ -706,8 +772,7 @@ class Navigator:
             hm = self._recall(hm)
             rec.heightmap = hm
             self._remember(hm)
-        if self._odom_map is not None:
-            self._odom_map.update(hm, self.pose)
+        self._odom_map.update(hm, self.pose)
 
         hm = blind_zone_walls(hm, radius_m=nav.blind_zone_radius_m,
                               max_step_m=self._perception.settings["max_step_m"])
@@ -760,6 +825,13 @@ class Navigator:
             # Near the goal: walk to it rather than a fraction of the way.
             if np.hypot(*rec.goal_body) <= nav.max_walk_m and np.allclose(rec.goal_body, rec.target_body):
                 to_walk = min(length, nav.max_walk_m)
+        aim = getattr(self.io.walker, "aim_turn_rad", None)
+        made = self._make_turn_room(aim(pp.bezier)) if aim is not None else ""
+        if made:
+            if made == "backed":
+                self._log("safety", "backed up to turn onto the path clear of an obstacle; re-scanning")
+            self._emit(rec)
+            return rec
         try:
             t_move = self.io.clock.now()
             wr = self.io.walker.walk(pp.bezier, distance_m=to_walk, heightmap=hm, stop_check=self._tof_stop_check)
@@ -837,6 +909,8 @@ class Navigator:
             angle = self._recover_sign * math.pi / 2
         self._recover_sign = 1.0 if angle > 0 else -1.0
         self._log("recover", f"turning {math.degrees(angle):+.0f} deg toward unexplored space")
+        if self._make_turn_room(angle) == "fell":
+            return
         t_move = self.io.clock.now()
         wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)
         self._integrate(wr, t_move)

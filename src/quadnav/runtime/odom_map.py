@@ -189,6 +189,17 @@ class OdomMap:
         out.meta["odom_recalled_cells"] = int(filled.sum())
         return out
 
+    def obstacles_near(self, xy, radius_m: float) -> np.ndarray:
+        """Centres [m] (odom frame, shape (N, 2)) of obstacle cells within ``radius_m`` of ``xy``."""
+        xy = np.asarray(xy, float).reshape(2)
+        if not (np.isfinite(xy).all() and math.isfinite(radius_m) and radius_m > 0):
+            raise InvalidInput(f"obstacles_near needs a finite point and radius > 0, got {xy}, {radius_m!r}")
+        lo = np.clip(self.xy_to_cell(xy - radius_m), 0, np.array(self.shape))
+        hi = np.clip(self.xy_to_cell(xy + radius_m) + 1, 0, np.array(self.shape))
+        i, j = np.nonzero(self.state[lo[0]:hi[0], lo[1]:hi[1]] == OBSTACLE)
+        pts = np.asarray(self.origin) + (np.stack([i + lo[0], j + lo[1]], axis=-1) + 0.5) * self.resolution
+        return pts[np.hypot(*(pts - xy).T) <= radius_m] if len(pts) else np.zeros((0, 2))
+
     def route_costs(self, start_xy, goal_xy, *, half_width_m: float, unknown_cost: float = 1.25,
                     clearance_weight: float = 1.0, clearance_scale_m: float = 0.3,
                     start_free_radius_m: float = 0.0, prefer_xy=None, prefer_discount: float = 0.3,

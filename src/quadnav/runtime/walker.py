@@ -31,6 +31,16 @@ def _rotate_path(path: BezierPath, angle: float) -> BezierPath:
     return BezierPath(path.control_points @ R.T, frame=path.frame)
 
 
+def _start_at_body(path: BezierPath) -> BezierPath:
+    """The curve started exactly at the body origin (the planner starts at a cell centre)."""
+    cp = np.array(path.control_points)
+    # Drop slivers at the start (a cell-centre offset would make a cusp there).
+    while len(cp) > 1 and np.hypot(*(cp[0, 2] - (0.0, 0.0))) < 0.05:
+        cp = cp[1:]
+    cp[0, 0] = (0.0, 0.0)
+    return BezierPath(cp, frame=path.frame)
+
+
 def _rotated_terrain(hm: HeightMap, angle: float) -> Callable[[np.ndarray], np.ndarray]:
     """Height lookup in a frame turned by ``angle`` from the map's frame."""
     lookup = as_terrain(hm)
@@ -251,22 +261,23 @@ class GaitWalker:
         delta, dist, tilt = self._delta(res)
         return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
 
+    def aim_turn_rad(self, path: BezierPath) -> float:
+        """The spot turn [rad] (positive = left) :meth:`walk` makes before walking ``path``, or 0.
+
+        The walk first faces the point a short way along the curve (the tangent at the very
+        start can point anywhere after the planner's escape from the robot's own unseen cell).
+        """
+        heading = self._aim_heading(_start_at_body(path))
+        return heading if abs(heading) > self.turn_in_place_rad else 0.0
+
     def walk(self, path: BezierPath, *, distance_m: float, heightmap: HeightMap | None,
              stop_check: Callable[[], str]) -> WalkResult:
         """Walk ``distance_m`` along ``path`` (body frame at the start, starting at the robot)."""
         if not (distance_m > 0 and math.isfinite(distance_m)):
             raise InvalidInput(f"distance_m must be positive, got {distance_m}")
-        # Start the curve exactly at the body origin (the planner starts at a cell centre).
-        cp = np.array(path.control_points)
-        # Drop slivers at the start (a cell-centre offset would make a cusp there).
-        while len(cp) > 1 and np.hypot(*(cp[0, 2] - (0.0, 0.0))) < 0.05:
-            cp = cp[1:]
-        cp[0, 0] = (0.0, 0.0)
-        path = BezierPath(cp, frame=path.frame)
+        path = _start_at_body(path)
         total = np.zeros(3)
         dist_total, tilt_max = 0.0, 0.0
-        # Face the curve first: aim at the point a short way along it (the tangent at the very start
-        # can point anywhere after the planner's escape from the robot's own unseen cell).
         heading = self._aim_heading(path)
         if abs(heading) > self.turn_in_place_rad:
             # Turning on the spot does not advance toward what the ToF sees: only tilt stops it.
