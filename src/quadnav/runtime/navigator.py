@@ -497,8 +497,9 @@ class Navigator:
     def _back_out(self, want_m: float) -> bool:
         """Back up to about ``want_m`` [m] straight (as far as the odom map shows room behind).
 
-        Used when everything ahead is closer than the stereo minimum range: every view is then
-        invalid and turning on the spot there sees nothing new. False when nothing was done.
+        Used in a recovery when the ToF sees something closer than the stereo minimum range (a
+        ToF stop, or every view blocked): the camera cannot see what is ahead, and turning on the
+        spot there sees nothing new. False when nothing was done.
         """
         nav = self.config.navigator
         back_up = getattr(self.io.walker, "back_up", None)
@@ -743,9 +744,6 @@ class Navigator:
             if near:
                 # Everything closer than the stereo minimum range: an obstacle, not a dead camera.
                 self._last_good_depth_s = self.io.clock.now()
-                if self._back_out(self.config.camera.min_depth_m - rec.tof.range_m + 0.1):
-                    self._emit(rec)
-                    return rec
                 self._recover(rec, PlanStatus.NO_PATH,
                               f"views blocked by something {rec.tof.range_m:.2f} m ahead (ToF)")
                 self._emit(rec)
@@ -898,6 +896,10 @@ class Navigator:
         if self._no_path_tries > nav.max_no_path_tries:
             self._stop(NavStatus.STUCK, f"no path after {nav.max_no_path_tries} recovery attempts")
             return
+        tof = self.io.tof.read()
+        near = self.config.camera.min_depth_m
+        if tof.status == "ok" and tof.range_m < near and self._back_out(near - tof.range_m + 0.15):
+            return  # after a ToF stop the camera cannot see what is ahead: look again from further back
         if not self._wide_scan:
             self._wide_scan = True
             self._log("recover", "sweeping wider (+-80 deg) on the next scan")
