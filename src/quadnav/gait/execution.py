@@ -434,6 +434,10 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
     completed, reason = True, ""
     tau = 0.0  # position in the plan [ticks]; advances by <= 1 per tick (time warp)
     max_ticks = int(max_stretch * T) + 1
+    # The time warp measures the lag along the motion: against the heading for a plan that walks
+    # backwards (``plan_gait(..., reverse=True)``).
+    meta = getattr(plan, "meta", None) or {}
+    motion_sign = -1.0 if meta.get("reverse", False) else 1.0
     k = 0
     rate = 1.0
     while True:
@@ -499,6 +503,8 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
             # feet down (stretching a swing of a static gait would leave the robot on three legs)
             yaw = float(corr.pose(P_now)[5])
             lag = float((corr.pose(P_now)[:2] - est[:2]) @ np.array([math.cos(yaw), math.sin(yaw)]))
+            if motion_sign < 0:
+                lag = -lag
             rate = float(np.clip(1.0 - (lag - warp_deadband_m) / warp_span_m, min_rate, 1.0))
         tau = min(tau + rate, T - 1.0)
     stats = dict(robot.stats) if hasattr(robot, "stats") else {}

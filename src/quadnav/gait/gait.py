@@ -56,6 +56,20 @@ What quadnav adds to make it walk
 * Where the legs cannot keep up (a step has to wait for another leg's swing long enough for a
   foot to leave its region, e.g. entering a bend), that stretch of the curve is slowed down and
   the plan is made again (``meta["slowdowns"]``).
+* Walking backwards (``reverse=True``): the body moves along the curve facing away from it
+  (heading = tangent + pi). The planner works in the *motion frame* (the gait frame turned by
+  pi, x along the motion): there the robot is the same robot turned by pi, and each leg plays
+  the part its diagonal partner plays walking forwards (rotation by pi maps FR <-> RL and
+  FL <-> RR; the default profile's stance is symmetric about the body centre, so the roles
+  match exactly). So the reference-leg candidates are the legs leading the motion (RL, RR: the
+  front legs of the motion), the crawl order is (RL, FR, RR, FL) (the forward RR-FR-RL-FL wave
+  in the motion's terms), ties between legs are broken in the same roles, and everything that
+  looks ahead (footholds, exit distances, the stagger, the outside-of-the-turn choice, the speed
+  limit of the feet on curves, the foothold search's preferred direction) looks along the
+  motion. Body pitch and height stay in the body frame (they are computed from the real front
+  and rear feet), the crawl's body shift from the real centre of mass.
+  ``GaitState.gait_pose`` and ``meta["gait_yaw"]`` hold the *body* heading (tangent + pi), so
+  chained plans and the reachable regions read the same in both directions.
 * Chaining: :func:`plan_gait_with_state` also returns the :class:`GaitState` at the end (feet,
   body pose, reference leg, each leg's remaining distance to its next scheduled step and the
   current interval). Passing it as ``initial_state`` continues the same cycle on the next path;
@@ -102,6 +116,10 @@ CANDIDATE_LEGS: tuple[int, int] = (FR, FL)
 #: Crawl stepping order (cyclic): the reference leg, then 1/4, 1/2, 3/4 of the interval later.
 CRAWL_ORDER: tuple[int, int, int, int] = (FR, RL, FL, RR)
 _DIAGONAL = {FR: RL, RL: FR, FL: RR, RR: FL}
+#: Walking backwards, leg ``k`` plays the part of leg ``_DIAGONAL[k]`` walking forwards (the body
+#: turned by pi): the candidates and the crawl order in those roles.
+_REVERSE_CANDIDATES: tuple[int, int] = (RL, RR)
+_REVERSE_CRAWL_ORDER: tuple[int, int, int, int] = (RL, FR, RR, FL)
 
 _DS = 0.002  # arc-length grid of the simulated body [m]
 _EXT = 1.0  # straight extension of the track before the start and after the end [m]
@@ -136,7 +154,8 @@ class GaitState:
         Body pose (x, y, z [m], roll, pitch, yaw [rad]) including any body shift.
     gait_pose : ndarray, shape (3,)
         (x, y [m], yaw [rad]) of the gait frame: the point of the curve the body follows,
-        without the static gaits' body shift. The next path should start here.
+        without the static gaits' body shift, and the body heading there (the curve's tangent,
+        + pi after a plan walked backwards). The next path should start here.
     reference_leg : int
         Current reference leg (0..3, FR, FL, RR, RL).
     next_step_m : ndarray, shape (4,)
@@ -330,7 +349,12 @@ class _Track:
 
 
 def _path_track(path: BezierPath, foot_xy: np.ndarray) -> _Track:
-    """Track of a Bezier path; raises InvalidInput for a zero-length path or a cusp."""
+    """Track of a Bezier path; raises InvalidInput for a zero-length path or a cusp.
+
+    The track's yaw is the tangent (the direction of motion); ``foot_xy`` (4, 2) are the nominal
+    feet in that frame (the body frame's turned by pi when walking backwards), which sets the
+    feet's speed factor on curves.
+    """
     n_per = 256
     u = np.linspace(0.0, path.n_segments, path.n_segments * n_per + 1)
     pts = path.evaluate(u)
@@ -349,8 +373,8 @@ def _path_track(path: BezierPath, foot_xy: np.ndarray) -> _Track:
         at = pts[1:][keep][k]
         raise InvalidInput(
             f"the path has a cusp (heading reverses by {math.degrees(turn[k]):.0f} deg) at "
-            f"({at[0]:.3f}, {at[1]:.3f}) m; the gait cannot walk backwards along a curve - split the path or "
-            "plan a spot turn"
+            f"({at[0]:.3f}, {at[1]:.3f}) m; the gait cannot reverse its direction along a curve - split the "
+            "path (and walk the part that goes back with reverse=True) or plan a spot turn"
         )
     heading = np.unwrap(heading)
     node_s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -433,11 +457,11 @@ class _Step:
     in_place: bool
 
 
-def _fractions(gait_static: bool, ref: int) -> dict[int, float]:
-    """Fraction of the reference interval after which each other leg steps."""
+def _fractions(gait_static: bool, ref: int, order: tuple[int, ...] = CRAWL_ORDER) -> dict[int, float]:
+    """Fraction of the reference interval after which each other leg steps (crawl: in ``order``)."""
     if gait_static:
-        k = CRAWL_ORDER.index(ref)
-        return {CRAWL_ORDER[(k + j) % 4]: j / 4.0 for j in (1, 2, 3)}
+        k = order.index(ref)
+        return {order[(k + j) % 4]: j / 4.0 for j in (1, 2, 3)}
     partner = _DIAGONAL[ref]
     others = [leg for leg in range(4) if leg not in (ref, partner)]
     return {partner: 0.0, others[0]: 0.5, others[1]: 0.5}
@@ -446,7 +470,7 @@ def _fractions(gait_static: bool, ref: int) -> dict[int, float]:
 class _Planner:
     def __init__(self, track: _Track, profile: Any, p: GaitPreset, *, control_hz: float, terrain: Terrain | None,
                  state: GaitState, end_stance: bool, body_height: float, flat_z: float, spot_turn: bool,
-                 speed_scale: np.ndarray | None = None):
+                 speed_scale: np.ndarray | None = None, reverse: bool = False):
         self.track = track
         self.profile = profile
         self.p = p
@@ -459,6 +483,14 @@ class _Planner:
         self.spot_turn = spot_turn
         self.fr = float(profile.foot_radius_m)
         self.nominal = np.asarray(profile.stance_feet, dtype=np.float64)[:, :2].copy()
+        # Walking backwards the planner works in the motion frame (the body frame turned by pi):
+        # nominal feet turned, candidates / crawl order / tie-breaks in the roles of the diagonal legs.
+        self.reverse = reverse
+        self.candidates = _REVERSE_CANDIDATES if reverse else CANDIDATE_LEGS
+        self.order = _REVERSE_CRAWL_ORDER if reverse else CRAWL_ORDER
+        self.rank = (3, 2, 1, 0) if reverse else (0, 1, 2, 3)  # the leg's role (forward index)
+        if reverse:
+            self.nominal = -self.nominal
         self.static = p.static
         self.tsw = p.swing_time_s
         self.s_grid, self.t_grid = _speed_profile(track, p.speed_mps, p.accel_mps2, speed_scale)
@@ -487,6 +519,12 @@ class _Planner:
         if self.terrain is None:
             return np.full(xy.shape[0], self.flat_z)
         return self.terrain.height(xy)
+
+    def first_min(self, eff: np.ndarray) -> int:
+        """The leg with the smallest ``eff`` (ties: the leg first in role order, ``np.argmin`` forward)."""
+        if not self.reverse:
+            return int(np.argmin(eff))
+        return min(range(4), key=lambda leg: (eff[leg], self.rank[leg]))
 
     def exit(self, leg: int, xy: np.ndarray, s_from: float) -> float:
         return self.track.exit_s(xy, self.nominal[leg], s_from, self.r)
@@ -646,11 +684,12 @@ class _Planner:
         # stops to look), so the cycle is re-derived for the new path's start-up either way.
         d0 = float(self.s_of_t(self.tsw))
         best = None
-        for c in CANDIDATE_LEGS:
+        for c in self.candidates:
             _, e = self.place_exit_rule(c, d0)
             if best is None or e < best[1] * (1 - _SWITCH_HYSTERESIS):
                 best = (c, e)
-        ref = best[0] if standing else st.reference_leg
+        # (a plan continuing one that walked the other way re-chooses: its reference is no candidate)
+        ref = best[0] if standing or st.reference_leg not in self.candidates else st.reference_leg
         _, e_ref = self.place_exit_rule(ref, d0)
         next_s = np.full(4, np.inf)
         interval = e_ref if math.isfinite(e_ref) else 2 * self.r + d0
@@ -661,7 +700,7 @@ class _Planner:
         # ---- gait initiation: step in place to the staggered footholds of a steady cycle ----
         if self.track.length > 0:
             d0 = float(self.s_of_t(self.tsw))
-            fr = _fractions(self.static, ref)
+            fr = _fractions(self.static, ref, self.order)
             order = sorted((f, leg) for leg, f in fr.items() if f > 0)
             groups: list[list[int]] = []
             for f, leg in order:
@@ -694,7 +733,7 @@ class _Planner:
 
         # ---- walking: the paper's event loop in body progress s ----
         exit_s = np.array([self.exit(leg, feet[leg, :2], 0.0) for leg in range(4)])
-        fr = _fractions(self.static, ref)
+        fr = _fractions(self.static, ref, self.order)
         S = self.track.length
         s_now = 0.0
         guard = 0
@@ -704,8 +743,9 @@ class _Planner:
             if guard > max_steps:
                 raise InvalidInput("gait planning did not converge (too many steps); check the path and parameters")
             eff = np.minimum(next_s, exit_s)
-            prio = [(eff[leg], 0 if leg == ref else (1 if leg in CANDIDATE_LEGS else 2), leg) for leg in range(4)]
-            s_l, _, leg = min(prio)
+            prio = [(eff[leg], 0 if leg == ref else (1 if leg in self.candidates else 2), self.rank[leg], leg)
+                    for leg in range(4)]
+            s_l, _, _, leg = min(prio)
             if not s_l < S - 1e-9:
                 break
             s_l = max(s_l, s_now)
@@ -728,7 +768,7 @@ class _Planner:
             t_land = t_l + self.tsw
             s_land = float(self.s_of_t(t_land - t_walk0))
             is_ref = leg == ref
-            if not is_ref and leg in CANDIDATE_LEGS:
+            if not is_ref and leg in self.candidates:
                 # Reference-leg switching: compare this leg's interval with the reference leg's next one.
                 # Intervals are compared from touchdown (the stance distance), which makes the choice
                 # depend on the curve only, not on the body speeding up or slowing down in between.
@@ -742,7 +782,7 @@ class _Planner:
                     ref = leg
                     is_ref = True
                     self.switches += 1
-                    fr = _fractions(self.static, ref)
+                    fr = _fractions(self.static, ref, self.order)
             if is_ref:
                 xy, e = self.place_exit_rule(leg, s_land)
                 d_ref = e - s_l
@@ -791,11 +831,11 @@ class _Planner:
         if self.end_stance:
             eff = np.minimum(next_s, exit_s)
             if self.static:
-                k0 = int(np.argmin(eff))
-                k = CRAWL_ORDER.index(k0)
-                seq = [[CRAWL_ORDER[(k + j) % 4]] for j in range(4)]
+                k0 = self.first_min(eff)
+                k = self.order.index(k0)
+                seq = [[self.order[(k + j) % 4]] for j in range(4)]
             else:
-                first = int(np.argmin(eff))
+                first = self.first_min(eff)
                 seq = [[first, _DIAGONAL[first]], [leg for leg in range(4) if leg not in (first, _DIAGONAL[first])]]
             for group in seq:
                 t_lift = t + gap
@@ -1065,7 +1105,8 @@ def _check_state(state: GaitState | None, profile: Any, x: float, y: float, yaw:
 
 def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: float, terrain: Terrain | None,
           initial_state: GaitState | None, end_stance: bool, body_height_m: float | None,
-          spot_turn: bool) -> PlannedGait:
+          spot_turn: bool, reverse: bool = False) -> PlannedGait:
+    """Plan on ``track`` (yaw: the direction of motion); ``reverse``: the body faces away from it."""
     from quadnav.gait.kinematics import body_ik, feet_world_to_body
 
     h = profile.body_height_m if body_height_m is None else float(body_height_m)
@@ -1075,7 +1116,10 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     p = p.with_(reach_radius_m=r)
     _check_feasible(p, r * (1.0 - STEP_SLACK))
     xy0, yaw0 = track.pose(0.0)
-    state = _check_state(initial_state, profile, float(xy0[0, 0]), float(xy0[0, 1]), float(yaw0[0]), h, terrain)
+    # Body heading = track yaw + flip: walking backwards, turned by pi (the start in (-pi, pi]).
+    flip = (math.pi if float(yaw0[0]) <= 0.0 else -math.pi) if reverse else 0.0
+    state = _check_state(initial_state, profile, float(xy0[0, 0]), float(xy0[0, 1]), float(yaw0[0]) + flip, h,
+                         terrain)
     fr = float(profile.foot_radius_m)
     flat_z = float(np.mean(state.feet_world[:, 2]) - fr)
     # Plan; where a leg could not lift in time (the schedule asked for more steps per second than
@@ -1084,7 +1128,8 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     slowdowns = 0
     for _attempt in range(6):
         pl = _Planner(track, profile, p, control_hz=control_hz, terrain=terrain, state=state,
-                      end_stance=end_stance, body_height=h, flat_z=flat_z, spot_turn=spot_turn, speed_scale=scale)
+                      end_stance=end_stance, body_height=h, flat_z=flat_z, spot_turn=spot_turn, speed_scale=scale,
+                      reverse=reverse)
         res = pl.run()
         if not pl.overruns:
             break
@@ -1098,6 +1143,8 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     n = int(math.ceil(t_end * control_hz - 1e-9)) + 1
     t = np.arange(n) / control_hz
     s, gxy, gyaw = pl.gait_pose_at(t, t_walk0)
+    if reverse:
+        gyaw = gyaw + flip  # from here on the body's heading on the curve
 
     # Feet and contacts.
     feet = np.broadcast_to(state.feet_world, (n, 4, 3)).copy()
@@ -1233,6 +1280,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         "gait_xy": gxy,
         "gait_yaw": gyaw,
         "body_shift": shift,
+        "reverse": bool(reverse),
         "params": {k: getattr(p, k) for k in ("speed_mps", "step_height_m", "swing_time_s", "reach_radius_m",
                                                "stability_margin_m", "accel_mps2", "swing_lift_fraction")}
         | {"body_height_m": h, "control_hz": control_hz, "static": p.static, "spot_turn": spot_turn},
@@ -1300,8 +1348,8 @@ def plan_gait_with_state(path: BezierPath, profile: Any, *, gait: str = "trot", 
                          terrain: HeightMap | Any | None = None, initial_state: GaitState | None = None,
                          stop_distance_m: float | None = None, end_stance: bool = True,
                          body_height_m: float | None = None, stability_margin_m: float | None = None,
-                         accel_mps2: float | None = None,
-                         shift_time_s: float | None = None) -> tuple[PlannedGait, GaitState]:
+                         accel_mps2: float | None = None, shift_time_s: float | None = None,
+                         reverse: bool = False) -> tuple[PlannedGait, GaitState]:
     """Plan a gait along ``path`` and return it with the state at its end.
 
     Same parameters as :func:`plan_gait`; returns ``(plan, final_state)``.
@@ -1310,11 +1358,15 @@ def plan_gait_with_state(path: BezierPath, profile: Any, *, gait: str = "trot", 
         raise InvalidInput(f"path must be a BezierPath, got {type(path).__name__}")
     if gait not in GAIT_NAMES:
         get_preset(gait)  # raises with the list of names
+    if not isinstance(reverse, bool):
+        raise InvalidInput(f"reverse must be True or False, got {reverse!r}")
     p = _resolve(gait, speed_mps=speed_mps, step_height_m=step_height_m, swing_time_s=swing_time_s,
                  reach_radius_m=reach_radius_m, stability_margin_m=stability_margin_m, accel_mps2=accel_mps2,
                  control_hz=control_hz, shift_time_s=shift_time_s)
     ter = as_terrain(terrain, frame=path.frame)
-    track = _path_track(path, np.asarray(profile.stance_feet, dtype=np.float64)[:, :2])
+    foot_xy = np.asarray(profile.stance_feet, dtype=np.float64)[:, :2]
+    # (walking backwards the track's frame, x along the motion, is the body frame turned by pi)
+    track = _path_track(path, -foot_xy if reverse else foot_xy)
     if stop_distance_m is not None:
         if isinstance(stop_distance_m, bool) or not isinstance(stop_distance_m, (int, float)) \
                 or not math.isfinite(stop_distance_m) or stop_distance_m <= 0:
@@ -1322,7 +1374,7 @@ def plan_gait_with_state(path: BezierPath, profile: Any, *, gait: str = "trot", 
         track.length = min(track.length, float(stop_distance_m))
     plan = _plan(track, profile, p, gait=gait, control_hz=float(control_hz), terrain=ter,
                  initial_state=initial_state, end_stance=bool(end_stance), body_height_m=body_height_m,
-                 spot_turn=False)
+                 spot_turn=False, reverse=reverse)
     return plan, plan.state
 
 
@@ -1332,7 +1384,7 @@ def plan_gait(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: 
               initial_state: GaitState | None = None, stop_distance_m: float | None = None,
               end_stance: bool = True, body_height_m: float | None = None,
               stability_margin_m: float | None = None, accel_mps2: float | None = None,
-              shift_time_s: float | None = None) -> PlannedGait:
+              shift_time_s: float | None = None, reverse: bool = False) -> PlannedGait:
     """Procedural gait along a Bezier path (paper 4.6), sampled at the control rate.
 
     Parameters
@@ -1368,6 +1420,11 @@ def plan_gait(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: 
         Static gaits' support margin [m]; start/stop acceleration [m/s^2]; static gaits' time for a
         body shift between in-place steps (half of it is the minimum four-feet-down window while
         walking) [s].
+    reverse : bool
+        Walk backwards: the body moves along ``path`` facing away from it (heading = tangent + pi;
+        so a path behind the robot, e.g. from (0, 0) to (-d, 0) in the body frame, backs it up
+        without turning). Footholds, the stagger and the reference leg (the leg leading the
+        motion on the outside of the turn) follow the motion (see the module docstring).
 
     Returns
     -------
@@ -1390,7 +1447,7 @@ def plan_gait(path: BezierPath, profile: Any, *, gait: str = "trot", speed_mps: 
                                 reach_radius_m=reach_radius_m, terrain=terrain, initial_state=initial_state,
                                 stop_distance_m=stop_distance_m, end_stance=end_stance,
                                 body_height_m=body_height_m, stability_margin_m=stability_margin_m,
-                                accel_mps2=accel_mps2, shift_time_s=shift_time_s)[0]
+                                accel_mps2=accel_mps2, shift_time_s=shift_time_s, reverse=reverse)[0]
 
 
 def plan_spot_turn(angle_rad: float, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
