@@ -326,6 +326,71 @@ class GaitWalker:
                            "planned_m": distance_m, "plan_s": plan.duration_s,
                            "servo_stats": res.servo_stats})
 
+    def back_up(self, distance_m: float, *, stop_check: Callable[[], str],
+                heightmap: HeightMap | None = None) -> WalkResult:
+        """Walk straight backwards by ``distance_m`` (toward the body's -x), facing the same way.
+
+        For tight spots with no room to turn: a plan along the line behind the robot with
+        ``plan_gait(..., reverse=True)`` in the walker's flat gait (``crawl`` for ``auto`` and
+        ``rough``), from the measured posture. ``stop_check`` is polled as in :meth:`walk`, but a
+        ``"tof"`` stop is ignored: the ToF looks forward, away from where the robot goes (as for
+        the spot turns); tilt and other reasons stop the back-up.
+
+        Parameters
+        ----------
+        distance_m : float
+            How far to back up [m] (positive).
+        stop_check : callable
+            ``stop_check() -> str``: non-empty to stop (``"tilt"``, ...).
+        heightmap : HeightMap, optional
+            Accepted for the navigator's calls; the back-up is planned on flat ground (the rough
+            gait's terrain footholds are not used walking backwards).
+
+        Returns
+        -------
+        WalkResult
+            Odometry ``delta_pose`` in the body frame at the start (dx < 0 when it backed up),
+            distance walked, why it stopped, max tilt; ``info["gait"]`` is ``"back_up/<gait>"``.
+
+        Raises
+        ------
+        InvalidInput
+            ``distance_m`` not a positive finite number.
+        """
+        if isinstance(distance_m, bool) or not isinstance(distance_m, (int, float)) \
+                or not (math.isfinite(distance_m) and distance_m > 0):
+            raise InvalidInput(f"back_up distance_m must be a positive number of metres, got {distance_m!r}")
+        if distance_m < 0.005:
+            return WalkResult(np.zeros(3), 0.0, "", 0.0, {"gait": "back_up"})
+        del heightmap  # flat-ground back-up (see the docstring)
+        gait = self.gait if self.gait in ("crawl", "trot") else "crawl"
+        d = float(distance_m)
+        path = BezierPath(np.array([[[0.0, 0.0], [-0.5 * d, 0.0], [-d, 0.0]]]))
+
+        def back_check() -> str:
+            why = stop_check()
+            return "" if why == "tof" else why
+
+        start = None
+        try:
+            imu = self.robot.imu.read()
+            start = GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch)
+        except QuadnavError:
+            start = None
+        try:
+            plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), initial_state=start,
+                             end_stance=True, reverse=True)
+        except QuadnavError:
+            if start is None:
+                raise
+            plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), end_stance=True, reverse=True)
+        self.gaits_used.append(gait)
+        res, why = self._run(plan, back_check, gait)
+        delta, dist, tilt = self._delta(res)
+        return WalkResult(delta, dist, why, tilt,
+                          {"gait": f"back_up/{gait}", "ik_clipped_ticks": res.ik_clipped_ticks, "planned_m": d,
+                           "plan_s": plan.duration_s, "servo_stats": res.servo_stats})
+
     def stand(self, duration_s: float) -> None:
         """Hold the stance (the servos keep their last targets) while time passes."""
         dt = 0.02
