@@ -76,3 +76,20 @@ def test_spot_turns_reach_any_angle_within_limits(angle, gait):
     pl = plan_spot_turn(angle, PROFILE, gait=gait)
     assert pl.body_pose[-1, 5] == pytest.approx(angle, abs=1e-6)
     _check(pl)
+
+
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(curve=smooth_curves(), gait=st.sampled_from(["trot", "crawl"]))
+def test_reverse_plans_within_limits_and_regions_on_random_curves(curve, gait):
+    """Walking backwards: joint limits, IK, reachable regions and support as forward, heading + pi."""
+    pl = plan_gait(curve, PROFILE, gait=gait, reverse=True)
+    _check(pl)
+    assert pl.contacts.sum(axis=1).min() >= (3 if gait == "crawl" else 2)
+    # facing away from the motion: the heading is the tangent + pi wherever the body moves
+    gxy = pl.meta["gait_xy"]
+    v = np.diff(gxy, axis=0)
+    moving = np.hypot(*v.T) > 1e-4
+    motion = np.arctan2(v[moving, 1], v[moving, 0])
+    err = (pl.meta["gait_yaw"][1:][moving] - motion - math.pi + math.pi) % (2 * math.pi) - math.pi
+    assert np.abs(err).max() < 0.05
+    assert np.allclose(pl.body_pose[-1, :2], curve.control_points[-1, 2], atol=1e-6)
