@@ -166,3 +166,26 @@ def test_stand_to_other_height_and_unreachable_height():
     with pytest.raises(Unreachable, match="beyond the leg's reach"):
         stand(r, PROFILE, body_height_m=0.3)
     assert math.isfinite(r.now())
+
+
+def test_time_warp_measures_the_lag_along_the_motion_when_walking_backwards():
+    """Backing up, the crawl runs ahead of its plan: not a reason to slow it down (it was, measured
+    along the heading: 576 ticks for a 397-tick plan); the trot lags and is slowed."""
+    from quadnav.gait import plan_gait
+    from quadnav.sim.robot import SimRobot
+    from quadnav.types import BezierPath
+
+    path = BezierPath(np.array([[[0.0, 0.0], [-0.15, 0.0], [-0.3, 0.0]]]))
+    ticks = {}
+    for gait in ("crawl", "trot"):
+        r = SimRobot(seed=0)
+        r.stand()
+        plan = plan_gait(path, PROFILE, gait=gait, reverse=True)
+        res = execute_plan(r, plan, PROFILE, leveling=False)
+        assert res.completed
+        ticks[gait] = len(res.t) / len(plan.t)
+        lag = (res.planned_pose[:, 0] - res.odometry_pose[:, 0]) * -1.0  # along the motion (-x)
+        if gait == "crawl":
+            assert np.median(lag) < 0  # ahead of the plan
+    assert ticks["crawl"] < 1.05
+    assert ticks["trot"] > 1.2
