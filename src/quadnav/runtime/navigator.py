@@ -118,6 +118,9 @@ class Walker(Protocol):
         """Hold the nominal stance for ``duration_s`` (lets time pass)."""
         ...
 
+    # Optional: ``back_up(distance_m, *, stop_check) -> WalkResult`` walks straight backwards
+    # [m]; without it the navigator never backs up (turns on the spot where it stands).
+
 
 @dataclass(frozen=True)
 class RobotIO:
