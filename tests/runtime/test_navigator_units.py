@@ -177,3 +177,77 @@ def test_blind_zone_walls_close_a_low_box_top_next_to_the_blind_zone():
     low = hm.with_layers(elevation=np.where(top, 0.08, elev).astype(np.float32))
     assert blind_zone_walls(low, radius_m=0.5, max_step_m=0.095) is low
     assert blind_zone_walls(hm, radius_m=0.2, max_step_m=0.095) is hm
+
+
+class _BackingWalker(_Walker):
+    """Records back-ups and moves by exactly what it is asked."""
+
+    def __init__(self, clock):
+        super().__init__(clock)
+        self.backups: list[float] = []
+
+    def back_up(self, distance_m, *, stop_check):
+        from quadnav.runtime.navigator import WalkResult
+
+        self.backups.append(distance_m)
+        self.clock.sleep(1.0)
+        return WalkResult(np.array([-distance_m, 0.0, 0.0]), distance_m)
+
+
+def _nav_with_obstacles(points_xy, walker_cls=_BackingWalker):
+    from quadnav.robots import load_robot
+    from quadnav.runtime.navigator import Navigator, RobotIO
+    from quadnav.runtime.odom_map import OBSTACLE
+
+    clock = _Clock()
+    walker = walker_cls(clock)
+    io = RobotIO(camera=None, pan=None, tof=None, imu=_Imu(clock, 0.0), clock=clock, walker=walker)
+    nav = Navigator(io, load_robot("spotmicro"), goal_xy=(3.0, 0.0))
+    for p in points_xy:
+        i, j = nav._odom_map.xy_to_cell(p)
+        nav._odom_map.state[i, j] = OBSTACLE
+    return nav, walker
+
+
+def test_spot_turn_next_to_a_box_backs_up_first():
+    # A box face 0.15 m ahead of the body centre: inside the 0.24 m the rear knees sweep.
+    face = [(0.16, y) for y in np.arange(-0.3, 0.31, 0.05)]
+    nav, walker = _nav_with_obstacles(face)
+    assert nav._make_turn_room(math.radians(90)) == "backed"
+    assert len(walker.backups) == 1 and 0.05 <= walker.backups[0] <= 0.15
+    assert nav.pose[0] == pytest.approx(-walker.backups[0])  # the estimate follows the back-up
+    assert any(e["kind"] == "safety" and "backing up" in e["message"] for e in nav.events)
+    # From there the turn has room: nothing more to do.
+    assert nav._make_turn_room(math.radians(90)) == ""
+    assert len(walker.backups) == 1
+
+
+def test_no_back_up_with_room_or_without_the_ability():
+    nav, walker = _nav_with_obstacles([(0.6, 0.0)])
+    assert nav._make_turn_room(math.radians(90)) == "" and walker.backups == []
+    nav, walker = _nav_with_obstacles([(0.16, 0.0)], walker_cls=_Walker)  # a walker that cannot back up
+    assert nav._make_turn_room(math.radians(90)) == ""
+
+
+def test_boxed_in_turns_anyway_with_a_warning():
+    # Ahead and behind within reach: backing up gains nothing.
+    pts = [(0.16, y) for y in np.arange(-0.2, 0.21, 0.05)] + [(-0.23, y) for y in np.arange(-0.2, 0.21, 0.05)]
+    nav, walker = _nav_with_obstacles(pts)
+    assert nav._make_turn_room(math.radians(-60)) == "" and walker.backups == []
+    assert any(e["kind"] == "warning" and "turning anyway" in e["message"] for e in nav.events)
+
+
+def test_back_out_is_limited_by_the_room_behind():
+    pts = [(-0.5, y) for y in np.arange(-0.2, 0.21, 0.05)]  # rear extent 0.2 m + 0.02 margin
+    nav, walker = _nav_with_obstacles(pts)
+    assert nav._back_out(0.3)
+    assert walker.backups[0] == pytest.approx(0.5 - 0.025 - 0.2 - 0.02, abs=0.03)
+
+
+def test_back_out_only_once_from_the_same_spot():
+    nav, walker = _nav_with_obstacles([])
+    assert nav._back_out(0.2)
+    nav.pose[:2] = (0.0, 0.0)  # walked back in to where it backed out from
+    assert not nav._back_out(0.2)
+    nav.pose[:2] = (1.0, 0.0)
+    assert nav._back_out(0.2) and len(walker.backups) == 2

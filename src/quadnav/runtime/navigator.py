@@ -327,6 +327,7 @@ class Navigator:
         self._best_cycle = 0
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
+        self._back_out_spots: list[np.ndarray] = []  # where recoveries backed out (odom x, y)
         # Always kept: spot turns take their clearance from it; ``odom_map`` switches route mode.
         self._odom_map = OdomMap.around(self.pose[:2], self.goal)
         self._route: Route | None = None
@@ -508,13 +509,16 @@ class Navigator:
         back_up = getattr(self.io.walker, "back_up", None)
         if back_up is None or nav.max_backup_m <= 0:
             return False
+        if any(np.hypot(*(self.pose[:2] - p)) < 0.5 for p in self._back_out_spots):
+            return False  # backed out from here before and walked back in: that repeats itself
         pts = self._odom_map.obstacles_near(self.pose[:2], nav.max_backup_m + 0.5)
         room = room_behind_m(pts, self.pose, **self._backup_band())
         d = float(min(want_m, nav.max_backup_m, room))
         if d < 0.05:
             return False
-        self._log("safety", f"views blocked closer than the stereo minimum range: backing up {d:.2f} m",
-                  backup_m=d)
+        self._back_out_spots.append(self.pose[:2].copy())
+        self._log("safety", f"the ToF sees something closer than the camera's minimum range: backing up {d:.2f} m "
+                  "to look again", backup_m=d)
         return self._do_back_up(d) == "backed"
 
     def _backup_band(self) -> dict[str, float]:
