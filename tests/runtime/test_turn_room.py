@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from quadnav.errors import InvalidInput
 from quadnav.runtime.odom_map import OBSTACLE, OdomMap
-from quadnav.runtime.turn_room import backup_distance_m, clearance_m, room_behind_m
+from quadnav.runtime.turn_room import back_out_distance_m, backup_distance_m, clearance_m, room_behind_m
 
 
 def _wall(x, y0=-0.5, y1=0.5, n=41):
@@ -103,3 +103,18 @@ def test_room_behind():
     assert room_behind_m(_wall(-0.5), (0.0, 0.0, math.pi)) == math.inf  # now it is ahead
     assert room_behind_m([[-0.5, 0.2]], (0.0, 0.0, 0.0)) == math.inf  # beside the band
     assert room_behind_m(_wall(-0.21), (0.0, 0.0, 0.0)) == 0.0
+
+
+def test_back_out_keeps_clear_of_an_oblique_wall():
+    # Heading -30 deg; a wall along y = 0.35 lies behind-left: straight back runs toward it.
+    wall = np.stack([np.linspace(-2, 1, 121), np.full(121, 0.35)], axis=-1)
+    pose = (0.0, 0.0, math.radians(-30))
+    d = back_out_distance_m(wall, pose, want_m=0.3, keep_m=0.24)
+    back = -np.array([math.cos(pose[2]), math.sin(pose[2])])
+    assert 0 < d < room_behind_m(wall, pose)  # the clearance limits it, not the band behind
+    assert clearance_m(wall, d * back) >= 0.24 - 1e-9
+    assert clearance_m(wall, (d + 0.025) * back) < 0.24
+    # Already nearer than keep_m: it may not get nearer still.
+    d2 = back_out_distance_m(wall, (0.0, 0.15, math.radians(-30)), want_m=0.3, keep_m=0.24)
+    assert d2 == 0.0
+    assert back_out_distance_m(np.zeros((0, 2)), pose, want_m=0.3, keep_m=0.24) == pytest.approx(0.3)

@@ -45,7 +45,7 @@ from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading
 from quadnav.errors import DeviceError, InvalidInput, QuadnavError
 from quadnav.geometry import make_transform, rot_y
 from quadnav.runtime.odom_map import OdomMap, Route
-from quadnav.runtime.turn_room import backup_distance_m, clearance_m, room_behind_m
+from quadnav.runtime.turn_room import back_out_distance_m, backup_distance_m, clearance_m
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
 __all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans",
@@ -512,8 +512,8 @@ class Navigator:
         if any(np.hypot(*(self.pose[:2] - p)) < 0.5 for p in self._back_out_spots):
             return False  # backed out from here before and walked back in: that repeats itself
         pts = self._odom_map.obstacles_near(self.pose[:2], nav.max_backup_m + 0.5)
-        room = room_behind_m(pts, self.pose, **self._backup_band())
-        d = float(min(want_m, nav.max_backup_m, room))
+        d = back_out_distance_m(pts, self.pose, want_m=min(want_m, nav.max_backup_m),
+                                keep_m=nav.turn_clearance_m, **self._backup_band())
         if d < 0.05:
             return False
         self._back_out_spots.append(self.pose[:2].copy())
@@ -903,9 +903,10 @@ class Navigator:
         if self._no_path_tries > nav.max_no_path_tries:
             self._stop(NavStatus.STUCK, f"no path after {nav.max_no_path_tries} recovery attempts")
             return
-        tof = self.io.tof.read()
+        tof = rec.tof  # the scan's forward reading (the pan head may still be turning back now)
         near = self.config.camera.min_depth_m
-        if tof.status == "ok" and tof.range_m < near and self._back_out(near - tof.range_m + 0.15):
+        if tof is not None and tof.status == "ok" and tof.range_m < near and \
+                self._back_out(near - tof.range_m + 0.15):
             return  # after a ToF stop the camera cannot see what is ahead: look again from further back
         if not self._wide_scan:
             self._wide_scan = True

@@ -19,7 +19,7 @@ import numpy as np
 
 from quadnav.errors import InvalidInput
 
-__all__ = ["backup_distance_m", "clearance_m", "room_behind_m"]
+__all__ = ["back_out_distance_m", "backup_distance_m", "clearance_m", "room_behind_m"]
 
 
 def _points(obstacles_xy) -> np.ndarray:
@@ -115,3 +115,27 @@ def backup_distance_m(obstacles_xy, pose, *, need_m: float, max_m: float = 0.3, 
         if cl > best_c:
             best_d, best_c = float(d), cl
     return best_d if best_c >= here + step_m else math.nan
+
+
+def back_out_distance_m(obstacles_xy, pose, *, want_m: float, keep_m: float, step_m: float = 0.025,
+                        rear_m: float = 0.2, half_width_m: float = 0.13, margin_m: float = 0.02) -> float:
+    """Longest straight back-up [m] up to ``want_m`` that ends ``keep_m`` clear of every obstacle.
+
+    For looking again from further back (the camera cannot see nearer than its minimum range):
+    the back-up stops short of obstacles behind (:func:`room_behind_m`), and every candidate
+    end position keeps at least ``min(keep_m, clearance now)`` [m] from obstacles (backing
+    obliquely toward a wall would otherwise leave no room to turn). 0.0 when no candidate of at
+    least ``step_m`` qualifies. Other parameters as in :func:`backup_distance_m`.
+    """
+    p = _pose(pose)
+    for name, v in (("want_m", want_m), ("keep_m", keep_m), ("step_m", step_m)):
+        if not (math.isfinite(v) and v > 0):
+            raise InvalidInput(f"{name} must be a positive number, got {v!r}")
+    pts = _points(obstacles_xy)
+    keep = min(keep_m, clearance_m(pts, p[:2]))
+    room = room_behind_m(pts, p, rear_m=rear_m, half_width_m=half_width_m, margin_m=margin_m)
+    back = -np.array([math.cos(p[2]), math.sin(p[2])])
+    for d in np.arange(math.floor(min(want_m, room) / step_m + 1e-9) * step_m, step_m - 1e-9, -step_m):
+        if clearance_m(pts, p[:2] + d * back) >= keep - 1e-9:
+            return float(d)
+    return 0.0
