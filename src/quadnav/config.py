@@ -179,7 +179,7 @@ class NavigatorConfig:
     route_unknown_cost: float = 1.25
     route_max_detour_m: float = 3.0
     route_recall_radius_m: float = 1.5
-    turn_clearance_m: float = 0.24
+    turn_margin_m: float = 0.02
     max_backup_m: float = 0.3
     gyro_calibration_s: float = 3.0
     heading_source: Literal["imu", "walker"] = "imu"

@@ -194,15 +194,17 @@ class _BackingWalker(_Walker):
         return WalkResult(np.array([-distance_m, 0.0, 0.0]), distance_m)
 
 
-def _nav_with_obstacles(points_xy, walker_cls=_BackingWalker):
+def _nav_with_obstacles(points_xy, walker_cls=_BackingWalker, seen=True):
     from quadnav.robots import load_robot
     from quadnav.runtime.navigator import Navigator, RobotIO
-    from quadnav.runtime.odom_map import OBSTACLE
+    from quadnav.runtime.odom_map import FREE, OBSTACLE
 
     clock = _Clock()
     walker = walker_cls(clock)
     io = RobotIO(camera=None, pan=None, tof=None, imu=_Imu(clock, 0.0), clock=clock, walker=walker)
     nav = Navigator(io, load_robot("spotmicro"), goal_xy=(3.0, 0.0))
+    if seen:
+        nav._odom_map.state[:] = FREE
     for p in points_xy:
         i, j = nav._odom_map.xy_to_cell(p)
         nav._odom_map.state[i, j] = OBSTACLE
@@ -210,7 +212,7 @@ def _nav_with_obstacles(points_xy, walker_cls=_BackingWalker):
 
 
 def test_spot_turn_next_to_a_box_backs_up_first():
-    # A box face 0.15 m ahead of the body centre: inside the 0.24 m the rear knees sweep.
+    # A box face 0.16 m ahead of the body centre: the turn swings the front feet into it.
     face = [(0.16, y) for y in np.arange(-0.3, 0.31, 0.05)]
     nav, walker = _nav_with_obstacles(face)
     assert nav._make_turn_room(math.radians(90)) == "backed"
@@ -238,10 +240,19 @@ def test_boxed_in_turns_anyway_with_a_warning():
 
 
 def test_back_out_is_limited_by_the_room_behind():
-    pts = [(-0.5, y) for y in np.arange(-0.2, 0.21, 0.05)]  # rear extent 0.2 m + 0.02 margin
+    pts = [(-0.5, y) for y in np.arange(-0.2, 0.21, 0.05)]
     nav, walker = _nav_with_obstacles(pts)
     assert nav._back_out(0.3)
-    assert walker.backups[0] == pytest.approx(0.5 - 0.025 - 0.2 - 0.02, abs=0.03)
+    # The end keeps the turning radius (farthest footprint point + 2 cm margin) from the wall.
+    from quadnav.runtime.turn_room import turn_footprint
+
+    radius = max(math.hypot(x, y) for x, y in turn_footprint(nav.robot).exterior.coords) + 0.02
+    wall_x = nav._odom_map.obstacles_near((0.0, 0.0), 1.0)[:, 0].max()
+    d = walker.backups[0]
+    assert -wall_x - d >= radius - 1e-6
+    # and the rear (0.214 m behind the centre) plus a 5 cm margin stays on cells seen free
+    assert -0.214 - d - 0.05 >= wall_x + 0.025 - 1e-6
+    assert d >= 0.15  # as far as those allow, in 2.5 cm steps
 
 
 def test_back_out_only_once_from_the_same_spot():
@@ -251,3 +262,11 @@ def test_back_out_only_once_from_the_same_spot():
     assert not nav._back_out(0.2)
     nav.pose[:2] = (1.0, 0.0)
     assert nav._back_out(0.2) and len(walker.backups) == 2
+
+
+def test_never_backs_into_ground_it_has_not_seen():
+    face = [(0.16, y) for y in np.arange(-0.3, 0.31, 0.05)]
+    nav, walker = _nav_with_obstacles(face, seen=False)  # nothing seen free behind
+    assert nav._make_turn_room(math.radians(90)) == "" and walker.backups == []
+    assert not nav._back_out(0.3)
+    assert any("seen free behind: 0.00 m" in e["message"] for e in nav.events)

@@ -30,6 +30,7 @@ from quadnav.gait import _kernels as K
 
 __all__ = [
     "leg_fk",
+    "knee_fk",
     "leg_ik",
     "body_ik",
     "workspace_check",
@@ -91,6 +92,20 @@ def leg_fk(profile, q: np.ndarray) -> np.ndarray:
     hip = np.tile(np.asarray(profile.hip_xyz, np.float64), (n, 1))
     out = np.empty_like(flat)
     K.fk_kernel(flat, side, hip, profile.l_abd, profile.l_upper, profile.l_lower, out)
+    return out.reshape(q.shape)
+
+
+def knee_fk(profile, q: np.ndarray) -> np.ndarray:
+    """Knee positions (the upper leg's lower end) in the body frame [m], shape (..., 4, 3).
+
+    Same joint angles as :func:`leg_fk`: the chain stopped after the upper leg.
+    """
+    q = _as_legs("q", q)
+    flat = np.ascontiguousarray(q.reshape(-1, 3))
+    n = flat.shape[0] // 4
+    out = np.empty_like(flat)
+    K.fk_kernel(flat, np.tile(LEG_SIDE, n), np.tile(np.asarray(profile.hip_xyz, np.float64), (n, 1)),
+                profile.l_abd, profile.l_upper, 0.0, out)
     return out.reshape(q.shape)
 
 

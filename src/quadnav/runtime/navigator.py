@@ -45,7 +45,14 @@ from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading
 from quadnav.errors import DeviceError, InvalidInput, QuadnavError
 from quadnav.geometry import make_transform, rot_y
 from quadnav.runtime.odom_map import OdomMap, Route
-from quadnav.runtime.turn_room import back_out_distance_m, backup_distance_m, clearance_m
+from quadnav.runtime.turn_room import (
+    back_out_distance_m,
+    backup_distance_m,
+    clearance_m,
+    seen_free_behind_m,
+    sweep_hits,
+    turn_footprint,
+)
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
 __all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans",
@@ -328,6 +335,7 @@ class Navigator:
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
         self._back_out_spots: list[np.ndarray] = []  # where recoveries backed out (odom x, y)
+        self._footprint = turn_footprint(robot)
         # Always kept: spot turns take their clearance from it; ``odom_map`` switches route mode.
         self._odom_map = OdomMap.around(self.pose[:2], self.goal)
         self._route: Route | None = None
@@ -475,27 +483,33 @@ class Navigator:
         return True
 
     def _make_turn_room(self, angle_rad: float) -> str:
-        """Back up before a spot turn by ``angle_rad`` if an obstacle is inside the turning circle.
+        """Back up before a spot turn by ``angle_rad`` if the turn would sweep an obstacle.
 
-        Returns "" (room enough, nothing done, or backing up would not help), "backed" or
-        "fell" (the navigator stopped). Needs a walker with ``back_up``.
+        The turn sweeps :func:`~quadnav.runtime.turn_room.turn_footprint` (feet, knees, body,
+        camera head) round the body centre; obstacles come from the odom map, which keeps the
+        ones now in the camera's blind zone. Returns "" (room enough, nothing done, or backing
+        up would not help), "backed" or "fell" (the navigator stopped). Needs a walker with
+        ``back_up``.
         """
         nav = self.config.navigator
-        back_up = getattr(self.io.walker, "back_up", None)
-        if abs(angle_rad) < 1e-6 or back_up is None or nav.max_backup_m <= 0:
+        if abs(angle_rad) < 1e-6 or getattr(self.io.walker, "back_up", None) is None or nav.max_backup_m <= 0:
             return ""
-        need = nav.turn_clearance_m
-        pts = self._odom_map.obstacles_near(self.pose[:2], need + nav.max_backup_m + 0.3)
+        pts = self._odom_map.obstacles_near(self.pose[:2], 0.3 + nav.max_backup_m + 0.3)
+        hits = sweep_hits(pts, self.pose, angle_rad, self._footprint, margin_m=nav.turn_margin_m)
+        if not hits:
+            return ""
         here = clearance_m(pts, self.pose[:2])
-        if here >= need:
-            return ""
-        d = backup_distance_m(pts, self.pose, need_m=need, max_m=nav.max_backup_m, **self._backup_band())
+        free = seen_free_behind_m(self._odom_map.is_free, self.pose, self._footprint, max_m=nav.max_backup_m)
+        d = backup_distance_m(pts, self.pose, angle_rad, self._footprint, max_m=free,
+                              margin_m=nav.turn_margin_m) if free > 0 else math.nan
         if not d > 0:
-            self._log("warning", f"an obstacle is {here:.2f} m from the body centre, inside the "
-                      f"{need:.2f} m a spot turn sweeps, and backing up does not help; turning anyway")
+            self._log("warning", f"a {math.degrees(angle_rad):+.0f} deg spot turn would sweep {hits} obstacle "
+                      f"cells (nearest {here:.2f} m from the body centre) and backing up does not help (ground "
+                      f"seen free behind: {free:.2f} m); turning anyway")
             return ""
-        self._log("safety", f"obstacle {here:.2f} m from the body centre, inside the {need:.2f} m a "
-                  f"spot turn sweeps: backing up {d:.2f} m first", clearance_m=here, backup_m=d)
+        self._log("safety", f"a {math.degrees(angle_rad):+.0f} deg spot turn would sweep {hits} obstacle cells "
+                  f"(nearest {here:.2f} m from the body centre): backing up {d:.2f} m first",
+                  clearance_m=here, backup_m=d)
         return self._do_back_up(d)
 
     def _back_out(self, want_m: float) -> bool:
@@ -506,25 +520,20 @@ class Navigator:
         spot there sees nothing new. False when nothing was done.
         """
         nav = self.config.navigator
-        back_up = getattr(self.io.walker, "back_up", None)
-        if back_up is None or nav.max_backup_m <= 0:
+        if getattr(self.io.walker, "back_up", None) is None or nav.max_backup_m <= 0:
             return False
         if any(np.hypot(*(self.pose[:2] - p)) < 0.5 for p in self._back_out_spots):
             return False  # backed out from here before and walked back in: that repeats itself
-        pts = self._odom_map.obstacles_near(self.pose[:2], nav.max_backup_m + 0.5)
-        d = back_out_distance_m(pts, self.pose, want_m=min(want_m, nav.max_backup_m),
-                                keep_m=nav.turn_clearance_m, **self._backup_band())
+        pts = self._odom_map.obstacles_near(self.pose[:2], nav.max_backup_m + 0.6)
+        free = seen_free_behind_m(self._odom_map.is_free, self.pose, self._footprint, max_m=nav.max_backup_m)
+        d = back_out_distance_m(pts, self.pose, self._footprint, want_m=min(want_m, free),
+                                margin_m=nav.turn_margin_m) if free > 0 else 0.0
         if d < 0.05:
             return False
         self._back_out_spots.append(self.pose[:2].copy())
         self._log("safety", f"the ToF sees something closer than the camera's minimum range: backing up {d:.2f} m "
                   "to look again", backup_m=d)
         return self._do_back_up(d) == "backed"
-
-    def _backup_band(self) -> dict[str, float]:
-        """The robot's extent behind its centre and to each side [m], for backing up."""
-        return {"rear_m": 0.5 * float(self.robot.walking_length_m) + 0.06,
-                "half_width_m": 0.5 * float(self.robot.walking_width_m) + 0.02}
 
     def _do_back_up(self, d: float) -> str:
         nav = self.config.navigator

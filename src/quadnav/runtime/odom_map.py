@@ -189,6 +189,14 @@ class OdomMap:
         out.meta["odom_recalled_cells"] = int(filled.sum())
         return out
 
+    def is_free(self, xy) -> np.ndarray:
+        """Whether points [m] (odom frame, shape (..., 2)) fall in cells last seen free (bool (...))."""
+        cells = self.xy_to_cell(xy)
+        ok = np.all((cells >= 0) & (cells < np.array(self.shape)), axis=-1)
+        out = np.zeros(ok.shape, bool)
+        out[ok] = self.state[cells[ok][:, 0], cells[ok][:, 1]] == FREE
+        return out
+
     def obstacles_near(self, xy, radius_m: float) -> np.ndarray:
         """Centres [m] (odom frame, shape (N, 2)) of obstacle cells within ``radius_m`` of ``xy``."""
         xy = np.asarray(xy, float).reshape(2)
