@@ -311,6 +311,7 @@ class GaitWalker:
         if not (distance_m > 0 and math.isfinite(distance_m)):
             raise InvalidInput(f"distance_m must be positive, got {distance_m}")
         path = _start_at_body(path)
+        path_in_map = path  # the map's frame: the gait is chosen on the map with this one
         total = np.zeros(3)
         dist_total, tilt_max = 0.0, 0.0
         heading = self._aim_heading(path)
@@ -330,7 +331,8 @@ class GaitWalker:
         distance_m = min(distance_m, max(self._smooth_length(path), min(0.15, path.length_m)))
         if distance_m < 0.03:
             return WalkResult(total, dist_total, "", tilt_max, {"gait": "turn"})
-        gait = self._choose_gait(path, heightmap, distance_m)
+        # After a spot turn ``path`` is in the turned frame; the map is still in the scan's frame.
+        gait = self._choose_gait(path_in_map, heightmap, distance_m)
         self.gaits_used.append(gait)
         if gait == "rough":
             # Feet slip back on inclines; short rough moves re-plan from the measured posture

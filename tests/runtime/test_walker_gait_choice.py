@@ -1,0 +1,48 @@
+"""The walker chooses its gait on the map in the map's frame, also after an aim turn."""
+
+import math
+
+import numpy as np
+import pytest
+
+from quadnav.robots import load_robot
+from quadnav.runtime.navigator import WalkResult
+from quadnav.runtime.walker import GaitWalker
+from quadnav.types import BezierPath, HeightMap
+
+
+class _Chosen(Exception):
+    pass
+
+
+def step_to_the_right_map(res=0.05, n=60):
+    """Flat ahead (+x); a 9 cm step up to the right (y < -0.15)."""
+    origin = (-n * res / 2, -n * res / 2)
+    ys = origin[1] + (np.arange(n) + 0.5) * res
+    e = np.zeros((n, n), np.float32)
+    e[:, ys < -0.15] = 0.09
+    return HeightMap({"elevation": e}, res, origin)
+
+
+def test_after_an_aim_turn_the_gait_is_chosen_on_the_path_in_the_maps_frame(monkeypatch):
+    w = GaitWalker(None, load_robot("spotmicro"), gait="auto")
+    hm = step_to_the_right_map()
+    # straight to the right, over the step
+    path = BezierPath(np.array([[[0.0, 0.0], [0.0, -0.3], [0.0, -0.6]]]))
+    assert w._choose_gait(path, hm, 0.5) == "rough"
+    seen = {}
+
+    def turn(angle, *, stop_check, heightmap=None):
+        return WalkResult(np.array([0.0, 0.0, angle]), 0.0)
+
+    def choose(p, m, d):
+        seen["gait"] = GaitWalker._choose_gait(w, p, m, d)
+        raise _Chosen
+
+    monkeypatch.setattr(w, "turn", turn)
+    monkeypatch.setattr(w, "_choose_gait", choose)
+    with pytest.raises(_Chosen):
+        w.walk(path, distance_m=0.5, heightmap=hm, stop_check=lambda: "")
+    # the turned frame's path runs straight ahead over flat map cells: that would be "crawl"
+    assert seen["gait"] == "rough"
+    assert abs(w._aim_heading(path) + math.pi / 2) < 0.1
