@@ -186,12 +186,14 @@ class _BackingWalker(_Walker):
         super().__init__(clock)
         self.backups: list[float] = []
 
-    def back_up(self, distance_m, *, stop_check):
+    def back_up(self, distance_m, *, stop_check, heightmap=None):
         from quadnav.runtime.navigator import WalkResult
 
         self.backups.append(distance_m)
         self.clock.sleep(1.0)
-        return WalkResult(np.array([-distance_m, 0.0, 0.0]), distance_m)
+        return WalkResult(np.array([-distance_m, 0.0, 0.0]), distance_m, self.stop_reason)
+
+    stop_reason = ""
 
 
 def _nav_with_obstacles(points_xy, walker_cls=_BackingWalker, seen=True):
@@ -242,7 +244,7 @@ def test_boxed_in_turns_anyway_with_a_warning():
 def test_back_out_is_limited_by_the_room_behind():
     pts = [(-0.5, y) for y in np.arange(-0.2, 0.21, 0.05)]
     nav, walker = _nav_with_obstacles(pts)
-    assert nav._back_out(0.3)
+    assert nav._back_out(0.3) == "backed"
     # The end keeps the turning radius (farthest footprint point + 2 cm margin) from the wall.
     from quadnav.runtime.turn_room import turn_footprint
 
@@ -250,23 +252,56 @@ def test_back_out_is_limited_by_the_room_behind():
     wall_x = nav._odom_map.obstacles_near((0.0, 0.0), 1.0)[:, 0].max()
     d = walker.backups[0]
     assert -wall_x - d >= radius - 1e-6
-    # and the rear (0.214 m behind the centre) plus a 5 cm margin stays on cells seen free
-    assert -0.214 - d - 0.05 >= wall_x + 0.025 - 1e-6
+    # and the rear plus a 5 cm margin stays on cells seen free
+    rear = -turn_footprint(nav.robot).bounds[0]
+    assert -rear - d - 0.05 >= wall_x + 0.025 - 1e-6
     assert d >= 0.15  # as far as those allow, in 2.5 cm steps
 
 
 def test_back_out_only_once_from_the_same_spot():
     nav, walker = _nav_with_obstacles([])
-    assert nav._back_out(0.2)
+    assert nav._back_out(0.2) == "backed"
     nav.pose[:2] = (0.0, 0.0)  # walked back in to where it backed out from
-    assert not nav._back_out(0.2)
+    assert nav._back_out(0.2) == ""
     nav.pose[:2] = (1.0, 0.0)
-    assert nav._back_out(0.2) and len(walker.backups) == 2
+    assert nav._back_out(0.2) == "backed" and len(walker.backups) == 2
 
 
 def test_never_backs_into_ground_it_has_not_seen():
     face = [(0.16, y) for y in np.arange(-0.3, 0.31, 0.05)]
     nav, walker = _nav_with_obstacles(face, seen=False)  # nothing seen free behind
     assert nav._make_turn_room(math.radians(90)) == "" and walker.backups == []
-    assert not nav._back_out(0.3)
+    assert nav._back_out(0.3) == ""
     assert any("seen free behind: 0.00 m" in e["message"] for e in nav.events)
+
+
+def test_a_fall_while_backing_out_stops_the_recovery():
+    from quadnav.drivers.base import RangeReading
+    from quadnav.runtime.navigator import CycleRecord, NavStatus
+
+    nav, walker = _nav_with_obstacles([])
+    walker.stop_reason = "tilt"
+    rec = CycleRecord(index=0, t_start_s=0.0, pose_odom=nav.pose.copy())
+    rec.tof = RangeReading(0.2, "ok", 0.0)
+    nav._wide_scan = True  # the next recovery step would be a turn
+    nav._recover(rec, "NO_PATH", "test")
+    assert nav.status is NavStatus.FELL
+    assert len(walker.backups) == 1  # no further back-up or turn after the fall
+
+
+def test_at_most_two_turn_backups_between_walks():
+    face = [(0.16, y) for y in np.arange(-0.3, 0.31, 0.05)]
+    nav, walker = _nav_with_obstacles(face)
+    for _ in range(4):
+        nav.pose[:2] = (0.0, 0.0)  # the next plan walks it back to the same spot, say
+        nav._make_turn_room(math.radians(90))
+    assert len(walker.backups) == 2
+
+
+def test_refused_back_up_on_uneven_ground_is_no_back_up():
+    face = [(0.16, y) for y in np.arange(-0.3, 0.31, 0.05)]
+    nav, walker = _nav_with_obstacles(face)
+    walker.stop_reason = "uneven ground"
+    assert nav._make_turn_room(math.radians(90)) == ""
+    assert nav.pose[0] == 0.0  # the refused motion is not integrated
+    assert any("uneven ground" in e["message"] for e in nav.events)

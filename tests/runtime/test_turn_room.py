@@ -121,6 +121,10 @@ def test_room_behind():
     assert room_behind_m(_wall(-0.5), (0.0, 0.0, math.pi)) == math.inf  # now it is ahead
     assert room_behind_m([[-0.5, 0.2]], (0.0, 0.0, 0.0)) == math.inf  # beside the band
     assert room_behind_m(_wall(-0.21), (0.0, 0.0, 0.0)) == 0.0
+    # A point already within the rear of the footprint (between the centre and the rear edge).
+    assert room_behind_m([[-0.15, 0.05]], (0.0, 0.0, 0.0)) == 0.0
+    assert math.isnan(backup_distance_m(np.concatenate([_wall(0.18), [[-0.175, 0.025]]]), (0, 0, 0),
+                                        math.radians(90), RECT))
 
 
 def test_back_out_keeps_clear_of_an_oblique_wall():

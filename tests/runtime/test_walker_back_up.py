@@ -72,3 +72,22 @@ def test_a_tilt_stop_stops_the_back_up():
     res, true_xy, _, _ = _back_up("crawl", 0.3, stop_check)
     assert res.stopped == "tilt"
     assert true_xy[0] > -0.15  # stopped well short of the 0.3 m
+
+
+def test_back_up_is_refused_on_uneven_ground():
+    from quadnav.sim.robot import SimRobot
+    from quadnav.types import HeightMap
+
+    robot = SimRobot(seed=0)
+    robot.stand()
+    walker = GaitWalker(robot, robot.profile, gait="crawl")
+    n = 40
+    xs = -1.0 + (np.arange(n) + 0.5) * 0.05
+    elev = np.where(xs[:, None] < -0.1, 0.09, 0.0) * np.ones((1, n))  # a 9 cm step behind the robot
+    hm = HeightMap({"elevation": elev.astype(np.float32)}, 0.05, (-1.0, -1.0))
+    p0 = robot.true_base_pose()
+    res = walker.back_up(0.2, stop_check=lambda: "", heightmap=hm)
+    assert res.stopped == "uneven ground" and res.distance_m == 0.0
+    assert np.hypot(*(robot.true_base_pose()[:2] - p0[:2])) < 0.005  # it did not move
+    flat = hm.with_layers(elevation=np.zeros((n, n), np.float32))
+    assert walker.back_up(0.2, stop_check=lambda: "", heightmap=flat).stopped == ""

@@ -125,8 +125,9 @@ class Walker(Protocol):
         """Hold the nominal stance for ``duration_s`` (lets time pass)."""
         ...
 
-    # Optional: ``back_up(distance_m, *, stop_check) -> WalkResult`` walks straight backwards
-    # [m]; without it the navigator never backs up (turns on the spot where it stands).
+    # Optional: ``back_up(distance_m, *, stop_check, heightmap) -> WalkResult`` walks straight
+    # backwards [m] and ``aim_turn_rad(path) -> float`` tells the spot turn ``walk`` starts with;
+    # without them the navigator never backs up (turns on the spot where it stands).
 
 
 @dataclass(frozen=True)
@@ -335,6 +336,7 @@ class Navigator:
         self._goal_blocked_count = 0
         self._memory: list[tuple[np.ndarray, HeightMap]] = []
         self._back_out_spots: list[np.ndarray] = []  # where recoveries backed out (odom x, y)
+        self._turn_backups = 0  # turn-room back-ups since the last walk
         self._footprint = turn_footprint(robot)
         # Always kept: spot turns take their clearance from it; ``odom_map`` switches route mode.
         self._odom_map = OdomMap.around(self.pose[:2], self.goal)
@@ -482,18 +484,21 @@ class Navigator:
                   exit_goal_distance_m=self._route_exit_m)
         return True
 
-    def _make_turn_room(self, angle_rad: float) -> str:
+    def _make_turn_room(self, angle_rad: float, hm: HeightMap | None = None) -> str:
         """Back up before a spot turn by ``angle_rad`` if the turn would sweep an obstacle.
 
         The turn sweeps :func:`~quadnav.runtime.turn_room.turn_footprint` (feet, knees, body,
         camera head) round the body centre; obstacles come from the odom map, which keeps the
         ones now in the camera's blind zone. Returns "" (room enough, nothing done, or backing
         up would not help), "backed" or "fell" (the navigator stopped). Needs a walker with
-        ``back_up``.
+        ``back_up``. ``hm`` is this cycle's map (body frame), if any: the walker refuses to back
+        up on uneven ground. At most two such back-ups in a row without a walk between them.
         """
         nav = self.config.navigator
         if abs(angle_rad) < 1e-6 or getattr(self.io.walker, "back_up", None) is None or nav.max_backup_m <= 0:
             return ""
+        if self._turn_backups >= 2:
+            return ""  # backed up twice and the next plan still turns into something: turn
         pts = self._odom_map.obstacles_near(self.pose[:2], 0.3 + nav.max_backup_m + 0.3)
         hits = sweep_hits(pts, self.pose, angle_rad, self._footprint, margin_m=nav.turn_margin_m)
         if not hits:
@@ -507,38 +512,48 @@ class Navigator:
                       f"cells (nearest {here:.2f} m from the body centre) and backing up does not help (ground "
                       f"seen free behind: {free:.2f} m); turning anyway")
             return ""
+        c, s = math.cos(self.pose[2]), math.sin(self.pose[2])
+        left = sweep_hits(pts, self.pose - d * np.array([c, s, 0.0]), angle_rad, self._footprint,
+                          margin_m=nav.turn_margin_m)
         self._log("safety", f"a {math.degrees(angle_rad):+.0f} deg spot turn would sweep {hits} obstacle cells "
-                  f"(nearest {here:.2f} m from the body centre): backing up {d:.2f} m first",
-                  clearance_m=here, backup_m=d)
-        return self._do_back_up(d)
+                  f"(nearest {here:.2f} m from the body centre): backing up {d:.2f} m first"
+                  + (f" (still sweeps {left})" if left else ""), clearance_m=here, backup_m=d)
+        self._turn_backups += 1
+        return self._do_back_up(d, hm)
 
-    def _back_out(self, want_m: float) -> bool:
+    def _back_out(self, want_m: float, hm: HeightMap | None = None) -> str:
         """Back up to about ``want_m`` [m] straight (as far as the odom map shows room behind).
 
         Used in a recovery when the ToF sees something closer than the stereo minimum range (a
         ToF stop, or every view blocked): the camera cannot see what is ahead, and turning on the
-        spot there sees nothing new. False when nothing was done.
+        spot there sees nothing new. Never twice within 0.5 m of the same spot (the robot walked
+        back in the last time; the spots are kept for the whole run). Returns "" (nothing done),
+        "backed" or "fell" (the navigator stopped).
         """
         nav = self.config.navigator
         if getattr(self.io.walker, "back_up", None) is None or nav.max_backup_m <= 0:
-            return False
+            return ""
         if any(np.hypot(*(self.pose[:2] - p)) < 0.5 for p in self._back_out_spots):
-            return False  # backed out from here before and walked back in: that repeats itself
+            return ""  # backed out from here before and walked back in: that repeats itself
         pts = self._odom_map.obstacles_near(self.pose[:2], nav.max_backup_m + 0.6)
         free = seen_free_behind_m(self._odom_map.is_free, self.pose, self._footprint, max_m=nav.max_backup_m)
         d = back_out_distance_m(pts, self.pose, self._footprint, want_m=min(want_m, free),
                                 margin_m=nav.turn_margin_m) if free > 0 else 0.0
         if d < 0.05:
-            return False
+            return ""
         self._back_out_spots.append(self.pose[:2].copy())
         self._log("safety", f"the ToF sees something closer than the camera's minimum range: backing up {d:.2f} m "
                   "to look again", backup_m=d)
-        return self._do_back_up(d) == "backed"
+        return self._do_back_up(d, hm)
 
-    def _do_back_up(self, d: float) -> str:
+    def _do_back_up(self, d: float, hm: HeightMap | None) -> str:
+        """Back up ``d`` [m]; "backed", "" (the walker refused: uneven ground) or "fell"."""
         nav = self.config.navigator
         t_move = self.io.clock.now()
-        wr = self.io.walker.back_up(d, stop_check=self._tilt_stop_check)
+        wr = self.io.walker.back_up(d, stop_check=self._tilt_stop_check, heightmap=hm)
+        if wr.stopped == "uneven ground":
+            self._log("warning", "not backing up on uneven ground (the back-up is planned on flat ground)")
+            return ""
         self._integrate(wr, t_move)
         self.distance_walked_m += wr.distance_m
         if wr.stopped == "tilt" or wr.max_tilt_rad > math.radians(nav.tilt_limit_deg) or not self._tilt_ok():
@@ -840,7 +855,7 @@ class Navigator:
             if np.hypot(*rec.goal_body) <= nav.max_walk_m and np.allclose(rec.goal_body, rec.target_body):
                 to_walk = min(length, nav.max_walk_m)
         aim = getattr(self.io.walker, "aim_turn_rad", None)
-        made = self._make_turn_room(aim(pp.bezier)) if aim is not None else ""
+        made = self._make_turn_room(aim(pp.bezier), hm) if aim is not None else ""
         if made:
             if made == "backed":
                 self._log("safety", "backed up to turn onto the path clear of an obstacle; re-scanning")
@@ -856,6 +871,7 @@ class Navigator:
             self._emit(rec)
             return rec
         rec.walk = wr
+        self._turn_backups = 0
         self._integrate(wr, t_move)
         self.distance_walked_m += wr.distance_m
         if np.hypot(*wr.delta_pose[:2]) >= 0.05:
@@ -914,9 +930,11 @@ class Navigator:
             return
         tof = rec.tof  # the scan's forward reading (the pan head may still be turning back now)
         near = self.config.camera.min_depth_m
-        if tof is not None and tof.status == "ok" and tof.range_m < near and \
-                self._back_out(near - tof.range_m + 0.15):
-            return  # after a ToF stop the camera cannot see what is ahead: look again from further back
+        if tof is not None and tof.status == "ok" and tof.range_m < near:
+            # After a ToF stop the camera cannot see what is ahead: look again from further back.
+            backed = self._back_out(near - tof.range_m + 0.15, rec.heightmap)
+            if backed:
+                return
         if not self._wide_scan:
             self._wide_scan = True
             self._log("recover", "sweeping wider (+-80 deg) on the next scan")
@@ -928,7 +946,7 @@ class Navigator:
             angle = self._recover_sign * math.pi / 2
         self._recover_sign = 1.0 if angle > 0 else -1.0
         self._log("recover", f"turning {math.degrees(angle):+.0f} deg toward unexplored space")
-        if self._make_turn_room(angle) == "fell":
+        if self._make_turn_room(angle, rec.heightmap) == "fell":
             return
         t_move = self.io.clock.now()
         wr = self.io.walker.turn(angle, stop_check=self._tilt_stop_check)

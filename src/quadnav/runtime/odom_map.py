@@ -191,6 +191,9 @@ class OdomMap:
 
     def is_free(self, xy) -> np.ndarray:
         """Whether points [m] (odom frame, shape (..., 2)) fall in cells last seen free (bool (...))."""
+        xy = np.asarray(xy, float)
+        if xy.ndim < 1 or xy.shape[-1] != 2:
+            raise InvalidInput(f"is_free needs points of shape (..., 2), got {xy.shape}")
         cells = self.xy_to_cell(xy)
         ok = np.all((cells >= 0) & (cells < np.array(self.shape)), axis=-1)
         out = np.zeros(ok.shape, bool)
@@ -199,8 +202,8 @@ class OdomMap:
 
     def obstacles_near(self, xy, radius_m: float) -> np.ndarray:
         """Centres [m] (odom frame, shape (N, 2)) of obstacle cells within ``radius_m`` of ``xy``."""
-        xy = np.asarray(xy, float).reshape(2)
-        if not (np.isfinite(xy).all() and math.isfinite(radius_m) and radius_m > 0):
+        xy = np.asarray(xy, float)
+        if xy.shape != (2,) or not (np.isfinite(xy).all() and math.isfinite(radius_m) and radius_m > 0):
             raise InvalidInput(f"obstacles_near needs a finite point and radius > 0, got {xy}, {radius_m!r}")
         lo = np.clip(self.xy_to_cell(xy - radius_m), 0, np.array(self.shape))
         hi = np.clip(self.xy_to_cell(xy + radius_m) + 1, 0, np.array(self.shape))

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPoint, Point, Polygon, box
+from shapely.geometry import Point, Polygon, box
 from shapely.ops import unary_union
 
 from quadnav.errors import InvalidInput
@@ -69,8 +69,7 @@ def turn_footprint(profile: Any, *, foot_swing_m: float = 0.045, knee_radius_m: 
     cam = profile.camera_mount
     front = float(cam.pan_axis_xyz[0] + cam.camera_offset_xyz[0] + 0.015)
     parts.append(box(float(cam.pan_axis_xyz[0]) - 0.02, -0.045, front, 0.045))
-    hull = unary_union(parts).convex_hull
-    return Polygon(MultiPoint(list(hull.exterior.coords)).convex_hull.exterior.coords)
+    return Polygon(unary_union(parts).convex_hull.exterior.coords)
 
 
 def clearance_m(obstacles_xy, xy) -> float:
@@ -78,10 +77,13 @@ def clearance_m(obstacles_xy, xy) -> float:
 
     ``obstacles_xy`` has shape (N, 2) [m]; non-finite rows are ignored.
     """
+    xy = np.asarray(xy, float)
+    if xy.shape != (2,) or not np.isfinite(xy).all():
+        raise InvalidInput(f"xy must be a finite point (x, y), got {xy!r}")
     pts = _points(obstacles_xy)
     if not len(pts):
         return math.inf
-    return float(np.hypot(*(pts - np.asarray(xy, float).reshape(2)).T).min())
+    return float(np.hypot(*(pts - xy).T).min())
 
 
 def sweep_hits(obstacles_xy, pose, angle_rad: float, footprint: Polygon, *, margin_m: float = 0.02,
@@ -89,9 +91,27 @@ def sweep_hits(obstacles_xy, pose, angle_rad: float, footprint: Polygon, *, marg
     """How many obstacle points a spot turn by ``angle_rad`` (positive = left) from ``pose`` sweeps.
 
     A point is hit when, at some heading between the start and the end of the turn, it lies
-    within ``margin_m`` of ``footprint`` (:func:`turn_footprint`, body frame). Headings are
-    sampled every ``step_deg`` (5 deg moves a point 0.24 m out by 2 cm, within the margin).
-    A point already inside the footprint at the start counts: it is touching now.
+    within ``margin_m`` of ``footprint``. Headings are sampled every ``step_deg`` (5 deg moves a
+    point 0.24 m out by 2 cm, within the margin). A point already inside the footprint at the
+    start counts: it is touching now.
+
+    Parameters
+    ----------
+    obstacles_xy : array_like, shape (N, 2)
+        Obstacle points [m].
+    pose : array_like, shape (3,)
+        x, y [m], heading [rad] at the start of the turn.
+    angle_rad : float
+        The turn [rad], positive = left (counter-clockwise).
+    footprint : shapely Polygon
+        :func:`turn_footprint`, body frame [m].
+    margin_m, step_deg : float
+        Clearance kept [m] and heading sampling step [deg].
+
+    Returns
+    -------
+    int
+        Number of points swept.
     """
     p = _pose(pose)
     pts = _points(obstacles_xy)
@@ -119,17 +139,21 @@ def room_behind_m(obstacles_xy, pose, *, rear_m: float = 0.2, half_width_m: floa
                   margin_m: float = 0.02) -> float:
     """How far [m] the robot can back up straight before its rear comes ``margin_m`` from an obstacle.
 
-    ``inf`` when nothing lies in the band behind it. Obstacles beside or ahead never block (the
-    band is ``half_width_m + margin_m`` either side of the heading line); ``rear_m`` is the
-    robot's extent behind its centre [m].
+    The band is ``half_width_m + margin_m`` [m] either side of the heading line, behind the
+    body centre; ``rear_m`` is the robot's extent behind its centre [m]. ``inf`` when nothing
+    lies in the band; 0 when a point of the band is already within the rear (touching).
+    Obstacles ahead of the centre never block.
     """
     p = _pose(pose)
+    _positive(rear_m=rear_m, half_width_m=half_width_m)
+    if not (math.isfinite(margin_m) and margin_m >= 0):
+        raise InvalidInput(f"margin_m must be >= 0, got {margin_m!r}")
     pts = _points(obstacles_xy)
     c, s = math.cos(p[2]), math.sin(p[2])
     rel = pts - p[:2]
     u = rel @ np.array([c, s])  # ahead (+) / behind (-)
     v = rel @ np.array([-s, c])
-    behind = (np.abs(v) < half_width_m + margin_m) & (u < -rear_m + 1e-9)
+    behind = (np.abs(v) < half_width_m + margin_m) & (u < 0.0)
     return max(0.0, float(np.min(-u[behind] - rear_m - margin_m))) if behind.any() else math.inf
 
 
@@ -145,14 +169,20 @@ def seen_free_behind_m(is_free: Callable[[np.ndarray], np.ndarray], pose, footpr
     """
     p = _pose(pose)
     _positive(max_m=max_m, step_m=step_m)
+    if not (math.isfinite(margin_m) and margin_m >= 0):
+        raise InvalidInput(f"margin_m must be >= 0, got {margin_m!r}")
     x0, y0, _, y1 = footprint.bounds
     c, s = math.cos(p[2]), math.sin(p[2])
-    ys = np.arange(y0 - margin_m, y1 + margin_m + 1e-9, step_m)
+    width = y1 - y0 + 2 * margin_m
+    ys = np.linspace(y0 - margin_m, y1 + margin_m, int(math.ceil(width / step_m)) + 1)
     room = 0.0
     for d in np.arange(step_m, max_m + 1e-9, step_m):
         u = np.arange(x0 - d - margin_m, x0 - d + step_m / 2, step_m)[:, None]  # the rows d newly reaches
         pts = p[:2] + np.stack([c * u - s * ys, s * u + c * ys], axis=-1).reshape(-1, 2)
-        if not np.all(is_free(pts)):
+        free = np.asarray(is_free(pts), bool)
+        if free.shape != (len(pts),):
+            raise InvalidInput(f"is_free must return one bool per point, got shape {free.shape}")
+        if not free.all():
             break
         room = float(d)
     return room

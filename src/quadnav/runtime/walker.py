@@ -127,7 +127,6 @@ class GaitWalker:
         if not (0.2 <= odometry_scale <= 2.0):
             raise InvalidInput(f"odometry_scale must be in [0.2, 2], got {odometry_scale}")
         self.odometry_scale = float(odometry_scale)
-        self._settle_delta = np.zeros(3)  # body motion while settling after the last run's stop
         self.rough_step_m = float(rough_step_m)
         self.execution = dict(execution or {})
         self.plan_overrides = {k: dict(v) for k, v in (plan_overrides or {}).items()}
@@ -161,7 +160,8 @@ class GaitWalker:
             return "rough"
         return "crawl"
 
-    def _run(self, plan: Any, stop_check: Callable[[], str], gait: str) -> tuple[Any, str]:
+    def _run(self, plan: Any, stop_check: Callable[[], str], gait: str) -> tuple[Any, str, Any]:
+        """Execute ``plan``; returns (result, why it stopped, the settle's result or None)."""
         reason = {"why": ""}
         every = self.check_every
 
@@ -177,13 +177,18 @@ class GaitWalker:
         self.timeline_t.append(np.asarray(res.t))
         self.timeline_contacts.append(np.asarray(res.contacts))
         why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
-        self._settle_delta = np.zeros(3)
+        settle = None
         if reason["why"] == "tof":
             # Stopped mid-cycle (a leg may be in the air): settle into the nominal stance first.
-            self._settle_delta = self._settle(gait)
-        return res, why
+            settle = self._settle(gait)
+        return res, why, settle
 
-    def _settle(self, gait: str) -> np.ndarray:
+    def _hook_only(self, i: int, robot: Any) -> bool:
+        if self.tick_hook is not None:
+            self.tick_hook(robot)
+        return False
+
+    def _settle(self, gait: str) -> Any:
         """Step into the nominal stance after a stop mid-stride; returns the body's displacement.
 
         A stand that moves all joints at once drags the feet (up to 8 cm in MuJoCo) and shifts
@@ -192,10 +197,13 @@ class GaitWalker:
         settle (estimate within 1 cm of the truth after ToF stops, 1.6-3.3 cm before). On uneven
         ground (rough gait) the robot stands as before: the plan would need the terrain.
 
+        The plan asks for 1 cm of forward motion (the gait plans no zero-length path).
+
         Returns
         -------
-        ndarray, shape (3,)
-            (dx, dy [m], dyaw [rad]) in the body frame at the stop.
+        ExecutionResult or None
+            The settle plan's execution (its odometry is added to the walk's), or None when
+            the robot stood instead.
         """
         if gait != "rough":
             try:
@@ -203,17 +211,16 @@ class GaitWalker:
                 start = GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch)
                 plan = plan_gait(BezierPath(np.array([[[0.0, 0.0], [0.005, 0.0], [0.01, 0.0]]])), self.profile,
                                  gait="crawl", initial_state=start, end_stance=True)
-                res = execute_plan(self.robot, plan, self.profile, leveling=False, **self.execution)
-                od = np.asarray(res.odometry_pose)
-                if res.completed and len(od) > 1:
-                    c, s = math.cos(od[0, 5]), math.sin(od[0, 5])
-                    d = od[-1, :2] - od[0, :2]
-                    k = self.odometry_scale
-                    return np.array([k * (c * d[0] + s * d[1]), k * (-s * d[0] + c * d[1]), od[-1, 5] - od[0, 5]])
+                res = execute_plan(self.robot, plan, self.profile, on_tick=self._hook_only, leveling=False,
+                                   **self.execution)
+                self.timeline_t.append(np.asarray(res.t))
+                self.timeline_contacts.append(np.asarray(res.contacts))
+                if res.completed and len(res.odometry_pose) > 1:
+                    return res
             except QuadnavError:
                 pass  # an unplannable posture: stand as before
         stand(self.robot, self.profile, duration_s=0.6, hold_s=0.3)
-        return np.zeros(3)
+        return None
 
     @staticmethod
     def _aim_heading(path: BezierPath, lookahead_m: float = 0.25) -> float:
@@ -243,7 +250,8 @@ class GaitWalker:
             return float(s[-1])
         return float(s[np.argmax(bad)])
 
-    def _delta(self, res: Any) -> tuple[np.ndarray, float, float]:
+    def _delta(self, res: Any, settle: Any = None) -> tuple[np.ndarray, float, float]:
+        """Odometry of a run (and the settle after it): body-frame delta, distance [m], max tilt [rad]."""
         od = np.asarray(res.odometry_pose)
         if len(od) == 0:
             return np.zeros(3), 0.0, 0.0
@@ -252,10 +260,12 @@ class GaitWalker:
         d = p1[:2] - p0[:2]
         k = self.odometry_scale
         delta = np.array([k * (c * d[0] + s * d[1]), k * (-s * d[0] + c * d[1]), p1[5] - p0[5]])
-        delta = _pose_compose(delta, self._settle_delta)
         dist = k * float(np.sum(np.hypot(*np.diff(od[:, :2], axis=0).T))) if len(od) > 1 else 0.0
         rpy = np.asarray(res.imu_rpy)
         tilt = float(np.max(np.hypot(rpy[:, 0], rpy[:, 1]))) if len(rpy) else 0.0
+        if settle is not None:
+            sd, sdist, stilt = self._delta(settle)
+            delta, dist, tilt = _pose_compose(delta, sd), dist + sdist, max(tilt, stilt)
         return delta, dist, tilt
 
     # -------------------------------------------------------------------------------------------
@@ -292,8 +302,8 @@ class GaitWalker:
         except QuadnavError:
             gait = self.turn_gait
             plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait)
-        res, why = self._run(plan, stop_check, gait)
-        delta, dist, tilt = self._delta(res)
+        res, why, settle = self._run(plan, stop_check, gait)
+        delta, dist, tilt = self._delta(res, settle)
         return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
 
     def aim_turn_rad(self, path: BezierPath) -> float:
@@ -365,8 +375,8 @@ class GaitWalker:
             # No safe terrain foothold: the flat-ground plan is the next best thing.
             plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait),
                              stop_distance_m=min(distance_m, path.length_m), end_stance=True)
-        res, why = self._run(plan, stop_check, gait)
-        delta, dist, tilt = self._delta(res)
+        res, why, settle = self._run(plan, stop_check, gait)
+        delta, dist, tilt = self._delta(res, settle)
         # The walk's delta is in the rotated frame if we turned first; compose in order.
         total = _pose_compose(total, delta)
         return WalkResult(total, dist_total + dist, why, max(tilt_max, tilt),
@@ -391,8 +401,10 @@ class GaitWalker:
         stop_check : callable
             ``stop_check() -> str``: non-empty to stop (``"tilt"``, ...).
         heightmap : HeightMap, optional
-            Accepted for the navigator's calls; the back-up is planned on flat ground (the rough
-            gait's terrain footholds are not used walking backwards).
+            This scan's map (body frame). The back-up is planned on flat ground (the rough
+            gait's terrain footholds are not used walking backwards), so it is refused, with
+            ``stopped="uneven ground"`` and no motion, where the map around the robot is uneven
+            or the IMU shows the body tilted more than 5 deg (a slope or a stair).
 
         Returns
         -------
@@ -410,7 +422,9 @@ class GaitWalker:
             raise InvalidInput(f"back_up distance_m must be a positive number of metres, got {distance_m!r}")
         if distance_m < 0.005:
             return WalkResult(np.zeros(3), 0.0, "", 0.0, {"gait": "back_up"})
-        del heightmap  # flat-ground back-up (see the docstring)
+        imu = self.robot.imu.read()
+        if self._uneven_here(heightmap) or math.hypot(imu.roll, imu.pitch) > math.radians(5.0):
+            return WalkResult(np.zeros(3), 0.0, "uneven ground", 0.0, {"gait": "back_up"})
         gait = self.gait if self.gait in ("crawl", "trot") else "crawl"
         d = float(distance_m)
         path = BezierPath(np.array([[[0.0, 0.0], [-0.5 * d, 0.0], [-d, 0.0]]]))
@@ -421,7 +435,6 @@ class GaitWalker:
 
         start = None
         try:
-            imu = self.robot.imu.read()
             start = GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch)
         except QuadnavError:
             start = None
@@ -433,8 +446,8 @@ class GaitWalker:
                 raise
             plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), end_stance=True, reverse=True)
         self.gaits_used.append(gait)
-        res, why = self._run(plan, back_check, gait)
-        delta, dist, tilt = self._delta(res)
+        res, why, settle = self._run(plan, back_check, gait)
+        delta, dist, tilt = self._delta(res, settle)
         return WalkResult(delta, dist, why, tilt,
                           {"gait": f"back_up/{gait}", "ik_clipped_ticks": res.ik_clipped_ticks, "planned_m": d,
                            "plan_s": plan.duration_s, "servo_stats": res.servo_stats})
