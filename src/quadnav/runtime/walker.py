@@ -31,6 +31,16 @@ def _rotate_path(path: BezierPath, angle: float) -> BezierPath:
     return BezierPath(path.control_points @ R.T, frame=path.frame)
 
 
+def _ignoring_tof(stop_check: Callable[[], str]) -> Callable[[], str]:
+    """``stop_check`` without its ToF stops (for motion that does not advance toward what it sees)."""
+
+    def check() -> str:
+        why = stop_check()
+        return "" if why == "tof" else why
+
+    return check
+
+
 def _start_at_body(path: BezierPath) -> BezierPath:
     """The curve started exactly at the body origin (the planner starts at a cell centre)."""
     cp = np.array(path.control_points)
@@ -306,6 +316,23 @@ class GaitWalker:
         delta, dist, tilt = self._delta(res, settle)
         return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
 
+    def _measured_start(self, *, terrain: Any = None, imu: Any = None) -> GaitState | None:
+        """The posture the robot really has (measured joints + IMU), or None when it cannot be used."""
+        try:
+            imu = self.robot.imu.read() if imu is None else imu
+            return GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch, terrain=terrain)
+        except QuadnavError:
+            return None
+
+    def _plan_from(self, path: BezierPath, gait: str, start: GaitState | None, **kwargs: Any) -> Any:
+        """``plan_gait`` from ``start``; from the nominal stance when that start cannot be planned."""
+        try:
+            return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), initial_state=start, **kwargs)
+        except QuadnavError:
+            if start is None:
+                raise
+            return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), **kwargs)
+
     def aim_turn_rad(self, path: BezierPath) -> float:
         """The spot turn [rad] (positive = left) :meth:`walk` makes before walking ``path``, or 0.
 
@@ -327,11 +354,7 @@ class GaitWalker:
         heading = self._aim_heading(path)
         if abs(heading) > self.turn_in_place_rad:
             # Turning on the spot does not advance toward what the ToF sees: only tilt stops it.
-            def turn_check() -> str:
-                why = stop_check()
-                return "" if why == "tof" else why
-
-            tr = self.turn(heading, stop_check=turn_check, heightmap=heightmap)
+            tr = self.turn(heading, stop_check=_ignoring_tof(stop_check), heightmap=heightmap)
             total = _pose_compose(total, tr.delta_pose)
             tilt_max = tr.max_tilt_rad
             if tr.stopped:
@@ -352,23 +375,9 @@ class GaitWalker:
         if gait == "rough" and heightmap is not None:
             # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
             terrain = _rotated_terrain(heightmap, total[2]) if abs(total[2]) > 1e-6 else heightmap
-        start = None
         try:
-            # Start from the posture the robot really has (measured joints + IMU), not the nominal one.
-            imu = self.robot.imu.read()
-            start = GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch, terrain=terrain)
-        except QuadnavError:
-            start = None
-        try:
-            try:
-                plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), terrain=terrain,
-                                 initial_state=start, stop_distance_m=min(distance_m, path.length_m),
-                                 end_stance=True)
-            except QuadnavError:
-                if start is None:
-                    raise
-                plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), terrain=terrain,
-                                 stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+            plan = self._plan_from(path, gait, self._measured_start(terrain=terrain), terrain=terrain,
+                                   stop_distance_m=min(distance_m, path.length_m), end_stance=True)
         except QuadnavError:
             if gait != "rough" or heightmap is None:
                 raise
@@ -429,24 +438,9 @@ class GaitWalker:
         d = float(distance_m)
         path = BezierPath(np.array([[[0.0, 0.0], [-0.5 * d, 0.0], [-d, 0.0]]]))
 
-        def back_check() -> str:
-            why = stop_check()
-            return "" if why == "tof" else why
-
-        start = None
-        try:
-            start = GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch)
-        except QuadnavError:
-            start = None
-        try:
-            plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), initial_state=start,
-                             end_stance=True, reverse=True)
-        except QuadnavError:
-            if start is None:
-                raise
-            plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), end_stance=True, reverse=True)
+        plan = self._plan_from(path, gait, self._measured_start(imu=imu), end_stance=True, reverse=True)
         self.gaits_used.append(gait)
-        res, why, settle = self._run(plan, back_check, gait)
+        res, why, settle = self._run(plan, _ignoring_tof(stop_check), gait)
         delta, dist, tilt = self._delta(res, settle)
         return WalkResult(delta, dist, why, tilt,
                           {"gait": f"back_up/{gait}", "ik_clipped_ticks": res.ik_clipped_ticks, "planned_m": d,
