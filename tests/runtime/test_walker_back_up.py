@@ -91,3 +91,7 @@ def test_back_up_is_refused_on_uneven_ground():
     assert np.hypot(*(robot.true_base_pose()[:2] - p0[:2])) < 0.005  # it did not move
     flat = hm.with_layers(elevation=np.zeros((n, n), np.float32))
     assert walker.back_up(0.2, stop_check=lambda: "", heightmap=flat).stopped == ""
+    # A box beside the robot (its cells not walkable) is no uneven ground.
+    box = (np.abs(xs[:, None]) < 0.15) & (xs[None, :] > 0.15) & (xs[None, :] < 0.4)
+    beside = HeightMap({"elevation": np.where(box, 0.3, 0.0).astype(np.float32), "walkable": ~box}, 0.05, (-1.0, -1.0))
+    assert walker.back_up(0.1, stop_check=lambda: "", heightmap=beside).stopped == ""

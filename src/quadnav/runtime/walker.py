@@ -279,12 +279,17 @@ class GaitWalker:
         return delta, dist, tilt
 
     # -------------------------------------------------------------------------------------------
-    def _uneven_here(self, hm: HeightMap | None, radius_m: float = 0.35) -> bool:
-        """True when the map under and around the robot varies by more than the rough threshold."""
+    def _uneven_here(self, hm: HeightMap | None, radius_m: float = 0.35, *, walkable_only: bool = False) -> bool:
+        """True when the map under and around the robot varies by more than the rough threshold.
+
+        With ``walkable_only`` only walkable cells count (a box beside the robot is no slope).
+        """
         if hm is None or "elevation" not in hm:
             return False
         xs, ys = hm.cell_centers()
         near = np.hypot(xs[:, None], ys[None, :]) <= radius_m
+        if walkable_only and "walkable" in hm:
+            near &= np.asarray(hm["walkable"], bool)
         z = np.asarray(hm["elevation"])[near]
         z = z[np.isfinite(z)]
         return bool(z.size >= 4 and np.percentile(z, 95) - np.percentile(z, 5) > self.rough_threshold_m)
@@ -412,8 +417,8 @@ class GaitWalker:
         heightmap : HeightMap, optional
             This scan's map (body frame). The back-up is planned on flat ground (the rough
             gait's terrain footholds are not used walking backwards), so it is refused, with
-            ``stopped="uneven ground"`` and no motion, where the map around the robot is uneven
-            or the IMU shows the body tilted more than 5 deg (a slope or a stair).
+            ``stopped="uneven ground"`` and no motion, where the walkable ground around the robot
+            is uneven or the IMU shows the body tilted more than 5 deg (a slope or a stair).
 
         Returns
         -------
@@ -432,7 +437,7 @@ class GaitWalker:
         if distance_m < 0.005:
             return WalkResult(np.zeros(3), 0.0, "", 0.0, {"gait": "back_up"})
         imu = self.robot.imu.read()
-        if self._uneven_here(heightmap) or math.hypot(imu.roll, imu.pitch) > math.radians(5.0):
+        if self._uneven_here(heightmap, walkable_only=True) or math.hypot(imu.roll, imu.pitch) > math.radians(5.0):
             return WalkResult(np.zeros(3), 0.0, "uneven ground", 0.0, {"gait": "back_up"})
         gait = self.gait if self.gait in ("crawl", "trot") else "crawl"
         d = float(distance_m)
