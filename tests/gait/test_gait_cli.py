@@ -45,3 +45,16 @@ def test_gait_command_errors(tmp_path, capsys):
     assert main(["gait", str(cusp)]) == 1
     assert "cusp" in capsys.readouterr().err
     assert main(["gait", str(tmp_path / "missing.json")]) == 1
+
+
+def test_gait_command_reverse(tmp_path, capsys):
+    p = _path_doc(tmp_path, [[[0, 0], [-0.15, 0], [-0.3, 0]]])  # a path behind the robot
+    out, html = tmp_path / "r.npz", tmp_path / "r.html"
+    assert main(["gait", str(p), "--gait", "crawl", "--reverse", "--out", str(out), "--animate", str(html)]) == 0
+    plan = load_plan(out)
+    assert np.allclose(plan.body_pose[-1, :2], [-0.3, 0.0], atol=1e-6)
+    assert np.allclose(plan.body_pose[:, 5], 0.0, atol=1e-6)  # facing +x all the way: backwards
+    assert "backwards along" in html.read_text()
+    fwd = tmp_path / "f.npz"
+    assert main(["gait", str(p), "--gait", "crawl", "--out", str(fwd)]) == 0  # forwards: the body faces -x
+    assert np.allclose(np.abs(load_plan(fwd).body_pose[:, 5]), np.pi, atol=1e-6)

@@ -19,6 +19,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gait", choices=["trot", "crawl", "rough"], default="trot", help="gait (default trot)")
     p.add_argument("--speed", type=float, default=None, metavar="V", help="speed [m/s] (default: the gait's preset)")
     p.add_argument("--robot", default="spotmicro", help="robot profile name or folder (default spotmicro)")
+    p.add_argument("--reverse", action="store_true",
+                   help="walk the path backwards (body facing away from the direction of motion)")
     p.add_argument("--stop", type=float, default=None, metavar="M", help="walk only the first M metres")
     p.add_argument("--control-hz", type=float, default=50.0, help="control rate [Hz] (default 50)")
     p.add_argument("--out", metavar="GAIT.npz", help="save the plan (arrays + JSON header)")
@@ -38,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInput(f"{args.path}: the path document has no Bezier curve (status {doc.get('status')!r})")
     profile = load_robot(args.robot)
     plan = plan_gait(bez, profile, gait=args.gait, speed_mps=args.speed, stop_distance_m=args.stop,
-                     control_hz=args.control_hz)
+                     control_hz=args.control_hz, reverse=args.reverse)
     summary = gait_summary(plan, profile)
     if args.out:
         save_plan(plan, args.out)
@@ -46,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
     if args.animate:
         from quadnav.viz.gait_anim import animate_gait
 
-        animate_gait(plan, profile, bez, args.animate, title=f"{args.gait} along {args.path}")
+        how = "backwards along" if args.reverse else "along"
+        animate_gait(plan, profile, bez, args.animate, title=f"{args.gait} {how} {args.path}")
         summary["animation"] = str(args.animate)
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
