@@ -495,7 +495,7 @@ class Navigator:
         up on uneven ground. At most two such back-ups in a row without a walk between them.
         """
         nav = self.config.navigator
-        if abs(angle_rad) < 1e-6 or getattr(self.io.walker, "back_up", None) is None or nav.max_backup_m <= 0:
+        if abs(angle_rad) < 1e-6 or not self._can_back_up():
             return ""
         if self._turn_backups >= 2:
             return ""  # backed up twice and the next plan still turns into something: turn
@@ -531,7 +531,7 @@ class Navigator:
         "backed" or "fell" (the navigator stopped).
         """
         nav = self.config.navigator
-        if getattr(self.io.walker, "back_up", None) is None or nav.max_backup_m <= 0:
+        if not self._can_back_up():
             return ""
         if any(np.hypot(*(self.pose[:2] - p)) < 0.5 for p in self._back_out_spots):
             return ""  # backed out from here before and walked back in: that repeats itself
@@ -545,6 +545,9 @@ class Navigator:
         self._log("safety", f"the ToF sees something closer than the camera's minimum range: backing up {d:.2f} m "
                   "to look again", backup_m=d)
         return self._do_back_up(d, hm)
+
+    def _can_back_up(self) -> bool:
+        return getattr(self.io.walker, "back_up", None) is not None and self.config.navigator.max_backup_m > 0
 
     def _do_back_up(self, d: float, hm: HeightMap | None) -> str:
         """Back up ``d`` [m]; "backed", "" (the walker refused: uneven ground) or "fell"."""

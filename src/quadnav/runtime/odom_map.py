@@ -111,6 +111,10 @@ class OdomMap:
     def xy_to_cell(self, xy) -> np.ndarray:
         return np.floor((np.asarray(xy, float) - self.origin) / self.resolution).astype(np.int64)
 
+    def _inside(self, cells: np.ndarray) -> np.ndarray:
+        """Which cell indices (shape (..., 2)) lie in the map (bool (...))."""
+        return np.all((cells >= 0) & (cells < np.array(self.shape)), axis=-1)
+
     def update(self, hm: HeightMap, pose) -> int:
         """Write a body-frame scan taken at ``pose`` (x, y [m], yaw [rad], odom frame).
 
@@ -171,7 +175,7 @@ class OdomMap:
         c, s = math.cos(pose[2]), math.sin(pose[2])
         ox, oy = pose[0] + c * X[cand] - s * Y[cand], pose[1] + s * X[cand] + c * Y[cand]
         cells = self.xy_to_cell(np.stack([ox, oy], axis=-1))
-        ok = np.all((cells >= 0) & (cells < np.array(self.shape)), axis=-1)
+        ok = self._inside(cells)
         state = np.full(len(ox), UNKNOWN, np.uint8)
         state[ok] = self.state[cells[ok, 0], cells[ok, 1]]
         walls = np.zeros(hm.shape, bool)
@@ -195,7 +199,7 @@ class OdomMap:
         if xy.ndim < 1 or xy.shape[-1] != 2:
             raise InvalidInput(f"is_free needs points of shape (..., 2), got {xy.shape}")
         cells = self.xy_to_cell(xy)
-        ok = np.all((cells >= 0) & (cells < np.array(self.shape)), axis=-1)
+        ok = self._inside(cells)
         out = np.zeros(ok.shape, bool)
         out[ok] = self.state[cells[ok][:, 0], cells[ok][:, 1]] == FREE
         return out
@@ -222,8 +226,7 @@ class OdomMap:
         from scipy import ndimage
 
         s, g = self.xy_to_cell(start_xy), self.xy_to_cell(goal_xy)
-        inside = np.array(self.shape)
-        if np.any(s < 0) or np.any(s >= inside) or np.any(g < 0) or np.any(g >= inside):
+        if not (self._inside(s) and self._inside(g)):
             return None
         obstacle = self.state == OBSTACLE
         if obstacle.any():
@@ -234,7 +237,7 @@ class OdomMap:
         cost = np.where(self.state == UNKNOWN, unknown_cost, 1.0) + free_extra
         if prefer_xy is not None and len(prefer_xy):
             pc = self.xy_to_cell(np.asarray(prefer_xy, float).reshape(-1, 2))
-            pc = pc[np.all((pc >= 0) & (pc < inside), axis=1)]
+            pc = pc[self._inside(pc)]
             if len(pc):
                 mask = np.ones(self.shape, bool)
                 mask[pc[:, 0], pc[:, 1]] = False

@@ -120,7 +120,7 @@ def sweep_hits(obstacles_xy, pose, angle_rad: float, footprint: Polygon, *, marg
         raise InvalidInput(f"angle_rad must be finite, got {angle_rad!r}")
     if not len(pts):
         return 0
-    reach = max(math.hypot(x, y) for x, y in footprint.exterior.coords) + margin_m
+    reach = _reach(footprint) + margin_m
     rel = pts - p[:2]
     rel = rel[np.hypot(*rel.T) <= reach]
     if not len(rel):
@@ -186,6 +186,11 @@ def seen_free_behind_m(is_free: Callable[[np.ndarray], np.ndarray], pose, footpr
             break
         room = float(d)
     return room
+
+
+def _reach(footprint: Polygon) -> float:
+    """The footprint's farthest point from the body centre [m]: the radius a spot turn sweeps."""
+    return max(math.hypot(x, y) for x, y in footprint.exterior.coords)
 
 
 def _band(footprint: Polygon) -> dict[str, float]:
@@ -255,7 +260,7 @@ def back_out_distance_m(obstacles_xy, pose, footprint: Polygon, *, want_m: float
     p = _pose(pose)
     _positive(want_m=want_m, step_m=step_m)
     pts = _points(obstacles_xy)
-    radius = max(math.hypot(x, y) for x, y in footprint.exterior.coords) + margin_m
+    radius = _reach(footprint) + margin_m
     keep = min(radius, clearance_m(pts, p[:2]))
     room = room_behind_m(pts, p, margin_m=margin_m, **_band(footprint))
     back = -np.array([math.cos(p[2]), math.sin(p[2])])

@@ -199,7 +199,7 @@ class GaitWalker:
         return False
 
     def _settle(self, gait: str) -> Any:
-        """Step into the nominal stance after a stop mid-stride; returns the body's displacement.
+        """Step into the nominal stance after a stop mid-stride.
 
         A stand that moves all joints at once drags the feet (up to 8 cm in MuJoCo) and shifts
         the body 2-3 cm that leg odometry cannot see; stepping each foot home with a crawl plan
@@ -215,10 +215,9 @@ class GaitWalker:
             The settle plan's execution (its odometry is added to the walk's), or None when
             the robot stood instead.
         """
-        if gait != "rough":
+        start = self._measured_start() if gait != "rough" else None
+        if start is not None:
             try:
-                imu = self.robot.imu.read()
-                start = GaitState.measured(self.profile, self.robot.positions(), imu.roll, imu.pitch)
                 plan = plan_gait(BezierPath(np.array([[[0.0, 0.0], [0.005, 0.0], [0.01, 0.0]]])), self.profile,
                                  gait="crawl", initial_state=start, end_stance=True)
                 res = execute_plan(self.robot, plan, self.profile, on_tick=self._hook_only, leveling=False,
