@@ -187,11 +187,15 @@ class NavigatorConfig:
     scan_matching_scans: int = 2
     scan_matching_window_m: float = 0.15
     safety_margin_m: float = 0.12
+    tight_margin_m: float = 0.05
+    tight_walk_m: float = 0.4
     goal_margin: float = 0.5
     tof_stop_m: float = 0.25
     max_no_path_tries: int = 4
     sensor_timeout_s: float = 2.0
     tilt_limit_deg: float = 45.0
+    blind_turn_tilt_deg: float = 5.0
+    blind_turn_uneven_m: float = 0.03
     max_cycles: int = 60
 
 

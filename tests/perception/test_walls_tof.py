@@ -79,7 +79,8 @@ def test_a_close_tof_reading_marks_its_beam_cells(yaw_deg):
     d = xy - np.array([0.1, 0.0])
     r = np.hypot(d[:, 0], d[:, 1])
     bearing = np.degrees(np.arctan2(d[:, 1], d[:, 0])) - yaw_deg
-    assert np.all(np.abs(r - 0.25) <= 0.05 + 1e-9) and np.all(np.abs(bearing) <= 12.5 + 1e-6)
+    # One cell deep: nearer cells of the cone are free by the reading, farther ones hidden.
+    assert np.all(np.abs(r - 0.25) <= 0.025 + 1e-9) and np.all(np.abs(bearing) <= 12.5 + 1e-6)
     assert out.meta["tof"][-1]["used"]
 
 

@@ -123,6 +123,15 @@ def test_start_policies():
     assert res.cost_terms["escape_m"] == pytest.approx(math.sqrt(5) * RES)  # nearest cell beyond 0.1 m
     res = plan(cm, (-1.0, 0.2), _xy(15, 15))
     assert res.status is PlanStatus.INVALID_START and "outside" in res.message
+    # A failed search from an escaped start still reports the escape (the navigator's cue that
+    # the robot is wedged); a failure from a free start reports none.
+    boxed = walls.copy()
+    boxed[8, :] = True
+    cm = build_costmap(_hm(boxed), robot_half_width_m=0.1, inflation_radius_m=0.3)
+    res = plan(cm, _xy(5, 6), _xy(15, 15), start_policy="escape")
+    assert res.status is PlanStatus.NO_PATH and res.cost_terms["escape_m"] > 0
+    res = plan(cm, _xy(2, 15), _xy(15, 15), start_policy="escape")
+    assert res.status is PlanStatus.NO_PATH and "escape_m" not in res.cost_terms
 
 
 def test_goal_policies_and_projection():

@@ -244,7 +244,7 @@ def test_boxed_in_turns_anyway_with_a_warning():
 def test_back_out_is_limited_by_the_room_behind():
     pts = [(-0.5, y) for y in np.arange(-0.2, 0.21, 0.05)]
     nav, walker = _nav_with_obstacles(pts)
-    assert nav._back_out(0.3) == "backed"
+    assert nav._back_out(0.3, why="test") == "backed"
     # The end keeps the turning radius (farthest footprint point + 2 cm margin) from the wall.
     from quadnav.runtime.turn_room import turn_footprint
 
@@ -260,18 +260,18 @@ def test_back_out_is_limited_by_the_room_behind():
 
 def test_back_out_only_once_from_the_same_spot():
     nav, walker = _nav_with_obstacles([])
-    assert nav._back_out(0.2) == "backed"
+    assert nav._back_out(0.2, why="test") == "backed"
     nav.pose[:2] = (0.0, 0.0)  # walked back in to where it backed out from
-    assert nav._back_out(0.2) == ""
+    assert nav._back_out(0.2, why="test") == ""
     nav.pose[:2] = (1.0, 0.0)
-    assert nav._back_out(0.2) == "backed" and len(walker.backups) == 2
+    assert nav._back_out(0.2, why="test") == "backed" and len(walker.backups) == 2
 
 
 def test_never_backs_into_ground_it_has_not_seen():
     face = [(0.16, y) for y in np.arange(-0.3, 0.31, 0.05)]
     nav, walker = _nav_with_obstacles(face, seen=False)  # nothing seen free behind
     assert nav._make_turn_room(math.radians(90)) == "" and walker.backups == []
-    assert nav._back_out(0.3) == ""
+    assert nav._back_out(0.3, why="test") == ""
     assert any("seen free behind: 0.00 m" in e["message"] for e in nav.events)
 
 
@@ -305,3 +305,65 @@ def test_refused_back_up_on_uneven_ground_is_no_back_up():
     assert nav._make_turn_room(math.radians(90)) == ""
     assert nav.pose[0] == 0.0  # the refused motion is not integrated
     assert any("uneven ground" in e["message"] for e in nav.events)
+
+
+def test_the_ground_it_walked_over_is_known_free():
+    from quadnav.runtime.navigator import WalkResult
+
+    nav, _ = _nav_with_obstacles([], seen=False)  # the scans saw nothing free
+    nav._integrate(WalkResult(np.array([0.3, 0.0, 0.0]), 0.3, ""), 0.0)  # walked 0.3 m forward
+    # The body's walking rectangle (0.28 m x 0.214 m) at every pose along the way.
+    assert nav._odom_map.is_free([[-0.1, 0.0], [0.0, 0.075], [0.2, -0.075], [0.4, 0.0]]).all()
+    assert not nav._odom_map.is_free([[-0.2, 0.0], [0.5, 0.0], [0.2, 0.16], [0.0, -0.16]]).any()
+
+
+def test_a_recovery_wedged_in_an_inflated_start_backs_out_first():
+    from quadnav.runtime.navigator import CycleRecord, PlanStatus
+
+    nav, walker = _nav_with_obstacles([])
+    rec = CycleRecord(index=0, t_start_s=0.0, pose_odom=nav.pose.copy())
+    rec.start_escape_m = 0.05
+    nav._recover(rec, PlanStatus.NO_PATH, "test")
+    assert walker.backups == [pytest.approx(nav.config.navigator.max_backup_m)]
+    assert any("inflated zone" in e["message"] for e in nav.events)
+    # A start in free space: the recovery sweeps wider instead.
+    nav, walker = _nav_with_obstacles([])
+    rec.start_escape_m = 0.0
+    nav._recover(rec, PlanStatus.NO_PATH, "test")
+    assert walker.backups == [] and nav._wide_scan
+
+
+def test_a_thin_margin_plans_through_a_gap_the_safety_margin_closes():
+    from quadnav.runtime.navigator import CycleRecord, PlanStatus
+
+    nav, _ = _nav_with_obstacles([])
+    n = 40
+    walls = np.zeros((n, n), bool)
+    walls[:, :13] = walls[:, 27:] = True  # a corridor 0.7 m wide, then a 0.4 m gap
+    walls[24:28, :16] = walls[24:28, 24:] = True
+    hm = _map()
+    hm = hm.with_layers(walls=walls, walkable=~walls, elevation=np.where(walls, 0.3, 0.0).astype(np.float32))
+    rec = CycleRecord(index=0, t_start_s=0.0, pose_odom=nav.pose.copy())
+    full = nav._plan(hm, rec)
+    assert full.result.status is not PlanStatus.SUCCESS or full.result.waypoints[:, 0].max() < 0.2
+    thin = nav._plan(hm, rec, margin_m=nav.config.navigator.tight_margin_m)
+    assert thin.result.ok and thin.result.waypoints[:, 0].max() > 0.4
+
+
+def test_no_blind_turn_where_the_last_scan_saw_uneven_ground():
+    nav, _ = _nav_with_obstacles([])
+    assert not nav._uneven_near()  # nothing seen yet, level body
+    flat = _map()
+    nav._memory = [(np.zeros(3), flat)]
+    assert not nav._uneven_near()
+    xs, _ = flat.cell_centers()
+    ramp_z = np.clip(np.tan(math.radians(15.0)) * (xs - 0.1), 0.0, None)[:, None] * np.ones((1, 40))
+    nav._memory = [(np.zeros(3), flat.with_layers(elevation=ramp_z.astype(np.float32)))]
+    assert nav._uneven_near()  # the foot of a 15 deg ramp 0.1 m ahead
+    nav.pose = np.array([-0.6, 0.0, 0.0])  # walked back 0.6 m since that scan: flat round it
+    assert not nav._uneven_near()
+    # A box beside the robot is no uneven ground (walkable cells only).
+    box = _map(walls_at=(slice(20, 26), slice(20, 26)))
+    nav.pose = np.zeros(3)
+    nav._memory = [(np.zeros(3), box)]
+    assert not nav._uneven_near()

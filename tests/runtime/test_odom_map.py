@@ -141,3 +141,22 @@ def test_route_keeps_to_the_way_it_took_round_a_symmetric_obstacle(side):
     assert r is not None
     mid = r.xy[np.argmin(np.abs(r.xy[:, 0] - 1.0))]
     assert np.sign(mid[1]) == side
+
+
+def test_mark_stood_frees_unseen_cells_under_the_body_only():
+    m = OdomMap((-1.0, -1.0, 1.0, 1.0), resolution=0.05)
+    wall = m.xy_to_cell([0.0, 0.05])
+    m.state[tuple(wall)] = OBSTACLE  # a wall the scans placed under the trail keeps its mark
+    n = m.mark_stood([0.0, 0.0, math.pi / 2], half_length_m=0.14, half_width_m=0.1)
+    assert n > 0 and m.state[tuple(wall)] == OBSTACLE
+    # Turned 90 deg: the rectangle is 0.28 m along y, 0.2 m along x.
+    assert m.is_free([[0.0, 0.12], [0.0, -0.12], [0.08, 0.0], [-0.08, 0.0]]).all()
+    assert not m.is_free([[0.13, 0.0], [-0.13, 0.0], [0.0, 0.18], [0.0, -0.18]]).any()
+    assert int((m.state == FREE).sum()) == n
+    assert m.mark_stood(np.array([[0.0, 0.0, math.pi / 2]]), half_length_m=0.14, half_width_m=0.1) == 0
+    assert m.mark_stood([5.0, 5.0, 0.0], half_length_m=0.14, half_width_m=0.1) == 0  # off the map
+    assert int((m.state == UNKNOWN).sum()) == m.state.size - n - 1
+    with pytest.raises(InvalidInput, match="poses"):
+        m.mark_stood([0.0, np.nan, 0.0], half_length_m=0.14, half_width_m=0.1)
+    with pytest.raises(InvalidInput, match="half extents"):
+        m.mark_stood([0.0, 0.0, 0.0], half_length_m=0.0, half_width_m=0.1)

@@ -29,7 +29,9 @@ def tof_footprint(shape: tuple[int, int], resolution: float, origin: tuple[float
     from the sensor is within ``fov_deg / 2`` of the beam's horizontal direction and whose
     horizontal distance from the sensor lies in ``[r_h - thickness, r_h + thickness]``, where
     ``r_h`` is the horizontal range of the hit at the cone's axis, and ``thickness`` defaults
-    to one cell (so at least one cell is always marked).
+    to half a cell: a band one cell deep (the sensor measures the range to 1-3 cm; nearer
+    cells of the cone are free, farther ones hidden behind the surface). At least one cell is
+    always marked.
     """
     T = np.asarray(T_body_tof, dtype=np.float64)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
@@ -49,7 +51,9 @@ def tof_footprint(shape: tuple[int, int], resolution: float, origin: tuple[float
     bearing = np.arctan2(dy, dx) - yaw
     bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
     half = math.radians(fov_deg) / 2.0
-    th = resolution if thickness_m is None else float(thickness_m)
+    # A band two cells deep drew a phantom wall beside an oblique one and closed the narrow gap
+    # the robot stood in (random-343).
+    th = resolution / 2 if thickness_m is None else float(thickness_m)
     foot = (np.abs(bearing) <= half) & (np.abs(dist - r_h) <= th)
     if not foot.any():  # a narrow cone at short range may miss every centre: take the nearest cell
         hit = p0[:2] + r_h * np.array([math.cos(yaw), math.sin(yaw)])

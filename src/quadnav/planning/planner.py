@@ -155,9 +155,12 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
         raise InvalidInput("give a goal_xy or explore=True")
     goal = None if explore else _xy(goal_xy, "goal_xy")
 
+    escape_m = 0.0
+
     def fail(status: PlanStatus, msg: str, expansions: int = 0, expanded=None) -> PlanResult:
+        # A failed search from an escaped start still says how far the start had to move.
         return PlanResult(status, expansions=expansions, time_s=time.perf_counter() - t0, mode=mode, message=msg,
-                          expanded=expanded)
+                          expanded=expanded, cost_terms={"escape_m": escape_m} if escape_m > 0 else {})
 
     nx, ny = cm.shape
     s_cell = tuple(int(v) for v in cm.xy_to_cell(start))
@@ -165,7 +168,6 @@ def plan(grid: HeightMap | CostMap, start_xy, goal_xy=None, *, explore: bool = F
         return fail(PlanStatus.INVALID_START,
                     f"start ({start[0]:.3f}, {start[1]:.3f}) is outside the map (cell {s_cell}, grid {nx}x{ny})")
     search_start = s_cell
-    escape_m = 0.0
     if cm.inflated[s_cell]:
         if start_policy == "error":
             kind = "an obstacle" if cm.lethal[s_cell] else "the inflated zone of an obstacle"

@@ -166,6 +166,7 @@ class CycleRecord:
     stage_ms: dict[str, float] = field(default_factory=dict)
     tof: RangeReading | None = None
     min_clearance_m: float = float("nan")
+    start_escape_m: float = 0.0  # how far the plan's start had to move out of an inflated cell [m]
 
 
 def _pose_compose(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -338,6 +339,8 @@ class Navigator:
         self._back_out_spots: list[np.ndarray] = []  # where recoveries backed out (odom x, y)
         self._turn_backups = 0  # turn-room back-ups since the last walk
         self._footprint = turn_footprint(robot)
+        # The ground the walking robot covers (body, head and feet): it stood there, so it is free.
+        self._stood_half_m = (0.5 * float(robot.walking_length_m), 0.5 * float(robot.walking_width_m))
         # Always kept: spot turns take their clearance from it; ``odom_map`` switches route mode.
         self._odom_map = OdomMap.around(self.pose[:2], self.goal)
         self._route: Route | None = None
@@ -389,6 +392,23 @@ class Navigator:
             return "tilt"
         return ""
 
+    def _uneven_near(self, radius_m: float = 0.35) -> bool:
+        """Whether the body is tilted or the last scan's walkable ground within ``radius_m`` [m] of
+        the robot now varies in height by more than ``navigator.blind_turn_uneven_m``."""
+        nav = self.config.navigator
+        if self._tilt() > math.radians(nav.blind_turn_tilt_deg):
+            return True
+        if not self._memory:
+            return False
+        pose_k, hm = self._memory[-1]
+        xs, ys = hm.cell_centers()
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        here = _to_body(pose_k, self.pose[:2])  # the robot now, in that scan's frame
+        near = (np.hypot(X - here[0], Y - here[1]) <= radius_m) & np.asarray(hm["walkable"], bool)
+        z = np.asarray(hm["elevation"], float)[near]
+        z = z[np.isfinite(z)]
+        return bool(z.size >= 4 and np.percentile(z, 95) - np.percentile(z, 5) > nav.blind_turn_uneven_m)
+
     def _remember(self, hm: HeightMap) -> None:
         """Keep this scan's walls and walkable cells with the pose they were seen from."""
         self._memory.append((self.pose.copy(), hm))
@@ -424,8 +444,9 @@ class Navigator:
         seen = disc & ~np.asarray(hm["unknown"], bool)
         return bool(seen.sum() >= 3 and not (seen & np.asarray(hm["walkable"], bool)).any())
 
-    def _half_width_m(self) -> float:
-        return 0.5 * float(self.robot.walking_width_m) + self.config.navigator.safety_margin_m
+    def _half_width_m(self, margin_m: float | None = None) -> float:
+        nav = self.config.navigator
+        return 0.5 * float(self.robot.walking_width_m) + (nav.safety_margin_m if margin_m is None else margin_m)
 
     def _route_target(self, hm: HeightMap | None) -> np.ndarray | None:
         """Where to head (odom frame): the goal, or in route mode a point on the odom map's route.
@@ -521,14 +542,15 @@ class Navigator:
         self._turn_backups += 1
         return self._do_back_up(d, hm)
 
-    def _back_out(self, want_m: float, hm: HeightMap | None = None) -> str:
+    def _back_out(self, want_m: float, hm: HeightMap | None = None, *, why: str) -> str:
         """Back up to about ``want_m`` [m] straight (as far as the odom map shows room behind).
 
         Used in a recovery when the ToF sees something closer than the stereo minimum range (a
         ToF stop, or every view blocked): the camera cannot see what is ahead, and turning on the
-        spot there sees nothing new. Never twice within 0.5 m of the same spot (the robot walked
-        back in the last time; the spots are kept for the whole run). Returns "" (nothing done),
-        "backed" or "fell" (the navigator stopped).
+        spot there sees nothing new; and when the plan found no way out of a start inside an
+        obstacle's inflated zone (``why`` says which, for the log). Never twice within 0.5 m of
+        the same spot (the robot walked back in the last time; the spots are kept for the whole
+        run). Returns "" (nothing done), "backed" or "fell" (the navigator stopped).
         """
         nav = self.config.navigator
         if not self._can_back_up():
@@ -542,8 +564,7 @@ class Navigator:
         if d < 0.05:
             return ""
         self._back_out_spots.append(self.pose[:2].copy())
-        self._log("safety", f"the ToF sees something closer than the camera's minimum range: backing up {d:.2f} m "
-                  "to look again", backup_m=d)
+        self._log("safety", f"{why}: backing up {d:.2f} m to look again", backup_m=d)
         return self._do_back_up(d, hm)
 
     def _can_back_up(self) -> bool:
@@ -606,8 +627,18 @@ class Navigator:
         body's rotation while it settles and while the pan servo sweeps is lost (1-3 deg per run
         here); the IMU's integrated yaw sees it. The translation stays the walker's leg odometry.
         """
+        before = self.pose.copy()
         self.pose = _pose_compose(self.pose, self._debias(wr.delta_pose, t_start))
         self._sync_heading()
+        self._mark_stood(before, self.pose)
+
+    def _mark_stood(self, a: np.ndarray, b: np.ndarray) -> None:
+        """The ground under the body from pose ``a`` to ``b`` (odom) is free (straight-line trail)."""
+        n = max(2, int(math.ceil(np.hypot(*(b[:2] - a[:2])) / 0.05)) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        dyaw = (b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi
+        poses = np.hstack([a[:2] + t * (b[:2] - a[:2]), a[2] + t * dyaw])
+        self._odom_map.mark_stood(poses, half_length_m=self._stood_half_m[0], half_width_m=self._stood_half_m[1])
 
     def _gyro_bias(self) -> float:
         """Estimated gyro z bias [rad/s] (0 before calibration)."""
@@ -699,7 +730,7 @@ class Navigator:
             self._match_refs.append(to_frame(pts, self.pose))
             del self._match_refs[:-self.config.navigator.scan_matching_scans]
 
-    def _plan(self, hm: HeightMap, rec: CycleRecord) -> Any:
+    def _plan(self, hm: HeightMap, rec: CycleRecord, *, margin_m: float | None = None) -> Any:
         from quadnav.planning import plan_from_config
 
         goal_body = None if self.goal is None else _to_body(self.pose, self.goal)
@@ -709,7 +740,7 @@ class Navigator:
         # The robot's own footprint and the camera's near-field blind zone are never observed:
         # free unless the ToF or the map says otherwise. Odometry drift and the swing of a turning
         # body: keep safety_margin_m more than half the walking width from obstacles.
-        half_width = self._half_width_m()
+        half_width = self._half_width_m(margin_m)
         t0 = time.perf_counter()
         target = self._route_target(hm)
         if target is not None:
@@ -736,6 +767,7 @@ class Navigator:
         rec.simplified = pp.simplified if res.ok else None
         rec.bezier = pp.bezier
         rec.min_clearance_m = res.min_clearance_m
+        rec.start_escape_m = float(res.cost_terms.get("escape_m", 0.0))
         return pp
 
     # ------------------------------------------------------------------ the cycle
@@ -756,6 +788,12 @@ class Navigator:
             bearing = math.atan2(g[1], g[0])
             if self._turned_away:
                 self._turned_away = False  # a recovery turn looks away on purpose: scan there first
+            elif abs(bearing) > math.radians(nav.face_goal_deg) and self._uneven_near():
+                # This turn comes before the scan, so it is planned on flat ground, and a flat
+                # turn at the foot of a ramp tips the robot (slope.toml: it fell). Scan first; the
+                # walker turns onto the path on the map, with the terrain gait there.
+                self._log("turn", f"not turning {math.degrees(bearing):+.0f} deg to face the goal before the "
+                          "scan: the ground here is not flat")
             elif abs(bearing) > math.radians(nav.face_goal_deg):
                 self._log("turn", f"turning {math.degrees(bearing):+.0f} deg to face the goal"
                           + ("" if self._route is None else " along the odom map's route"))
@@ -811,6 +849,17 @@ class Navigator:
         rec.heightmap = hm
         self._goto(NavState.PLAN, "height map ready")
         pp = self._plan(hm, rec)
+        escape = False
+        if pp.result.status is PlanStatus.NO_PATH and rec.start_escape_m > 0 and \
+                nav.tight_margin_m < nav.safety_margin_m:
+            # Wedged in a gap narrower than the planning width (it walked in, or drift put it
+            # there): the full safety margin closes every way out, the body still fits. Plan the
+            # way out with a thin margin and walk only that far.
+            tight = self._plan(hm, rec, margin_m=nav.tight_margin_m)
+            if tight.result.ok and tight.bezier is not None:
+                self._log("plan", f"no way out with the {nav.safety_margin_m:.2f} m safety margin; walking out of "
+                          f"the tight spot with {nav.tight_margin_m:.2f} m")
+                pp, escape = tight, True
         if not pp.result.ok or pp.bezier is None:
             if pp.result.ok and pp.bezier is None and self.goal is not None:
                 # Already on the goal cell: the pose estimate decides.
@@ -853,6 +902,8 @@ class Navigator:
         self._goto(NavState.WALK, f"path {pp.result.length_m:.2f} m")
         length = pp.bezier.length_m
         to_walk = min(nav.max_walk_m, max(nav.walk_fraction * length, min(length, nav.min_walk_m)))
+        if escape:
+            to_walk = min(to_walk, nav.tight_walk_m)
         if self.goal is not None and pp.result.status is PlanStatus.SUCCESS:
             # Near the goal: walk to it rather than a fraction of the way.
             if np.hypot(*rec.goal_body) <= nav.max_walk_m and np.allclose(rec.goal_body, rec.target_body):
@@ -935,7 +986,15 @@ class Navigator:
         near = self.config.camera.min_depth_m
         if tof is not None and tof.status == "ok" and tof.range_m < near:
             # After a ToF stop the camera cannot see what is ahead: look again from further back.
-            backed = self._back_out(near - tof.range_m + 0.15, rec.heightmap)
+            backed = self._back_out(near - tof.range_m + 0.15, rec.heightmap,
+                                    why="the ToF sees something closer than the camera's minimum range")
+            if backed:
+                return
+        if status is PlanStatus.NO_PATH and rec.start_escape_m > 0:
+            # Wedged in a gap too narrow to plan through: turning on the spot there sees the same
+            # walls; the way it came is known free.
+            backed = self._back_out(nav.max_backup_m, rec.heightmap,
+                                    why="no way out of a spot inside an obstacle's inflated zone")
             if backed:
                 return
         if not self._wide_scan:

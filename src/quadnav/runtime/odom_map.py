@@ -157,6 +157,51 @@ class OdomMap:
         self.updates += 1
         return int(hit.sum())
 
+    def mark_stood(self, poses, *, half_length_m: float, half_width_m: float) -> int:
+        """Mark the ground the robot stood on as free: unseen cells under its footprint.
+
+        The camera never sees the ground under and just behind the robot, yet the robot stood
+        there, so a back-up along its own trail is safe. Cells already seen (free or obstacle)
+        keep what the scans said: an obstacle the scans placed there is odometry drift or real,
+        and this cannot tell which.
+
+        Parameters
+        ----------
+        poses : array_like, shape (3,) or (N, 3)
+            Body poses (x, y [m], yaw [rad], odom frame).
+        half_length_m, half_width_m : float
+            Half extents [m] of the body-frame rectangle centred on the body marked free.
+
+        Returns
+        -------
+        int
+            Number of cells changed from unknown to free.
+        """
+        poses = np.asarray(poses, float)
+        poses = poses.reshape(1, 3) if poses.shape == (3,) else poses
+        if poses.ndim != 2 or poses.shape[1] != 3 or not np.isfinite(poses).all():
+            raise InvalidInput(f"mark_stood needs finite poses of shape (3,) or (N, 3), got {poses.shape}")
+        if not (math.isfinite(half_length_m) and math.isfinite(half_width_m) and half_length_m > 0
+                and half_width_m > 0):
+            raise InvalidInput(f"mark_stood needs half extents > 0 m, got {half_length_m!r}, {half_width_m!r}")
+        gx, gy = self.cell_centers()
+        reach = math.hypot(half_length_m, half_width_m)
+        changed = 0
+        for x, y, th in poses:
+            # Cells whose centre lies under the body (never a cell it only grazed).
+            lo = np.clip(self.xy_to_cell([x - reach, y - reach]), 0, np.array(self.shape))
+            hi = np.clip(self.xy_to_cell([x + reach, y + reach]) + 1, 0, np.array(self.shape))
+            if np.any(hi <= lo):
+                continue
+            dx, dy = gx[lo[0]:hi[0], None] - x, gy[None, lo[1]:hi[1]] - y
+            c, s = math.cos(th), math.sin(th)
+            under = (np.abs(c * dx + s * dy) <= half_length_m) & (np.abs(-s * dx + c * dy) <= half_width_m)
+            window = self.state[lo[0]:hi[0], lo[1]:hi[1]]
+            unseen = under & (window == UNKNOWN)
+            window[unseen] = FREE
+            changed += int(unseen.sum())
+        return changed
+
     def recall(self, hm: HeightMap, pose, *, radius_m: float, free: bool = True) -> HeightMap:
         """Fill the cells of ``hm`` (body frame at ``pose``) that it did not see, within ``radius_m``
         [m] of the robot, with what this map holds there: obstacles become walls and, with
