@@ -169,6 +169,11 @@ class CycleRecord:
     start_escape_m: float = 0.0  # how far the plan's start had to move out of an inflated cell [m]
 
 
+# What Navigator._plan writes into a CycleRecord.
+_PLAN_FIELDS = ("goal_body", "target_body", "route", "plan_ms", "plan_status", "plan_message", "raw_path",
+                "simplified", "bezier", "min_clearance_m", "start_escape_m")
+
+
 def _pose_compose(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """odom pose (x, y, yaw) followed by a body-frame displacement (dx, dy, dyaw)."""
     x, y, th = pose
@@ -855,11 +860,15 @@ class Navigator:
             # Wedged in a gap narrower than the planning width (it walked in, or drift put it
             # there): the full safety margin closes every way out, the body still fits. Plan the
             # way out with a thin margin and walk only that far.
+            planned = {k: getattr(rec, k) for k in _PLAN_FIELDS}
             tight = self._plan(hm, rec, margin_m=nav.tight_margin_m)
             if tight.result.ok and tight.bezier is not None:
                 self._log("plan", f"no way out with the {nav.safety_margin_m:.2f} m safety margin; walking out of "
                           f"the tight spot with {nav.tight_margin_m:.2f} m")
                 pp, escape = tight, True
+            else:
+                for k, v in planned.items():  # the record and the recovery keep the full-margin plan
+                    setattr(rec, k, v)
         if not pp.result.ok or pp.bezier is None:
             if pp.result.ok and pp.bezier is None and self.goal is not None:
                 # Already on the goal cell: the pose estimate decides.
