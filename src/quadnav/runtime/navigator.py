@@ -169,9 +169,25 @@ class CycleRecord:
     start_escape_m: float = 0.0  # how far the plan's start had to move out of an inflated cell [m]
 
 
-# What Navigator._plan writes into a CycleRecord.
-_PLAN_FIELDS = ("goal_body", "target_body", "route", "plan_ms", "plan_status", "plan_message", "raw_path",
-                "simplified", "bezier", "min_clearance_m", "start_escape_m")
+def _wedged(status: PlanStatus, rec: CycleRecord) -> bool:
+    """No path from a start that had to escape an inflated cell: a gap narrower than the planning width."""
+    return status is PlanStatus.NO_PATH and rec.start_escape_m > 0
+
+
+def _ground_varies(hm: HeightMap | None, center_xy=(0.0, 0.0), *, radius_m: float, threshold_m: float,
+                   walkable_only: bool) -> bool:
+    """Whether ``hm``'s heights within ``radius_m`` [m] of ``center_xy`` (its frame) span more than
+    ``threshold_m`` [m] (5th to 95th percentile; with ``walkable_only``, walkable cells only, so a
+    box beside the robot is no slope)."""
+    if hm is None or "elevation" not in hm:
+        return False
+    xs, ys = hm.cell_centers()
+    near = np.hypot(xs[:, None] - center_xy[0], ys[None, :] - center_xy[1]) <= radius_m
+    if walkable_only and "walkable" in hm:
+        near &= np.asarray(hm["walkable"], bool)
+    z = np.asarray(hm["elevation"], float)[near]
+    z = z[np.isfinite(z)]
+    return bool(z.size >= 4 and np.percentile(z, 95) - np.percentile(z, 5) > threshold_m)
 
 
 def _pose_compose(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -406,13 +422,8 @@ class Navigator:
         if not self._memory:
             return False
         pose_k, hm = self._memory[-1]
-        xs, ys = hm.cell_centers()
-        X, Y = np.meshgrid(xs, ys, indexing="ij")
-        here = _to_body(pose_k, self.pose[:2])  # the robot now, in that scan's frame
-        near = (np.hypot(X - here[0], Y - here[1]) <= radius_m) & np.asarray(hm["walkable"], bool)
-        z = np.asarray(hm["elevation"], float)[near]
-        z = z[np.isfinite(z)]
-        return bool(z.size >= 4 and np.percentile(z, 95) - np.percentile(z, 5) > nav.blind_turn_uneven_m)
+        return _ground_varies(hm, _to_body(pose_k, self.pose[:2]), radius_m=radius_m,
+                              threshold_m=nav.blind_turn_uneven_m, walkable_only=True)
 
     def _remember(self, hm: HeightMap) -> None:
         """Keep this scan's walls and walkable cells with the pose they were seen from."""
@@ -855,20 +866,17 @@ class Navigator:
         self._goto(NavState.PLAN, "height map ready")
         pp = self._plan(hm, rec)
         escape = False
-        if pp.result.status is PlanStatus.NO_PATH and rec.start_escape_m > 0 and \
-                nav.tight_margin_m < nav.safety_margin_m:
+        if _wedged(pp.result.status, rec) and nav.tight_margin_m < nav.safety_margin_m:
             # Wedged in a gap narrower than the planning width (it walked in, or drift put it
             # there): the full safety margin closes every way out, the body still fits. Plan the
             # way out with a thin margin and walk only that far.
-            planned = {k: getattr(rec, k) for k in _PLAN_FIELDS}
-            tight = self._plan(hm, rec, margin_m=nav.tight_margin_m)
+            trial = replace(rec)  # a failed thin plan leaves the record (and the recovery) the full one
+            tight = self._plan(hm, trial, margin_m=nav.tight_margin_m)
             if tight.result.ok and tight.bezier is not None:
                 self._log("plan", f"no way out with the {nav.safety_margin_m:.2f} m safety margin; walking out of "
                           f"the tight spot with {nav.tight_margin_m:.2f} m")
                 pp, escape = tight, True
-            else:
-                for k, v in planned.items():  # the record and the recovery keep the full-margin plan
-                    setattr(rec, k, v)
+                vars(rec).update(vars(trial))
         if not pp.result.ok or pp.bezier is None:
             if pp.result.ok and pp.bezier is None and self.goal is not None:
                 # Already on the goal cell: the pose estimate decides.
@@ -999,7 +1007,7 @@ class Navigator:
                                     why="the ToF sees something closer than the camera's minimum range")
             if backed:
                 return
-        if status is PlanStatus.NO_PATH and rec.start_escape_m > 0:
+        if _wedged(status, rec):
             # Wedged in a gap too narrow to plan through: turning on the spot there sees the same
             # walls; the way it came is known free.
             backed = self._back_out(nav.max_backup_m, rec.heightmap,

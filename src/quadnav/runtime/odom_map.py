@@ -161,7 +161,8 @@ class OdomMap:
         """Mark the ground the robot stood on as free: unseen cells under its footprint.
 
         The camera never sees the ground under and just behind the robot, yet the robot stood
-        there, so a back-up along its own trail is safe. Cells already seen (free or obstacle)
+        there. (A back-up still needs seen-free ground as wide as its turn footprint and a margin,
+        wider than this rectangle.) Cells already seen (free or obstacle)
         keep what the scans said: an obstacle the scans placed there is odometry drift or real,
         and this cannot tell which.
 

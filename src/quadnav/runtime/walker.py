@@ -18,7 +18,7 @@ from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
 from quadnav.gait.terrain import as_terrain
-from quadnav.runtime.navigator import WalkResult, _pose_compose
+from quadnav.runtime.navigator import WalkResult, _ground_varies, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
 __all__ = ["GaitWalker"]
@@ -283,15 +283,7 @@ class GaitWalker:
 
         With ``walkable_only`` only walkable cells count (a box beside the robot is no slope).
         """
-        if hm is None or "elevation" not in hm:
-            return False
-        xs, ys = hm.cell_centers()
-        near = np.hypot(xs[:, None], ys[None, :]) <= radius_m
-        if walkable_only and "walkable" in hm:
-            near &= np.asarray(hm["walkable"], bool)
-        z = np.asarray(hm["elevation"])[near]
-        z = z[np.isfinite(z)]
-        return bool(z.size >= 4 and np.percentile(z, 95) - np.percentile(z, 5) > self.rough_threshold_m)
+        return _ground_varies(hm, radius_m=radius_m, threshold_m=self.rough_threshold_m, walkable_only=walkable_only)
 
     def turn(self, angle_rad: float, *, stop_check: Callable[[], str],
              heightmap: HeightMap | None = None) -> WalkResult:
