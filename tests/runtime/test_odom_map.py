@@ -91,6 +91,32 @@ def test_start_free_radius_lets_a_robot_leave_a_wall():
     assert r is not None and r.xy[-1, 1] < 0
 
 
+def test_start_leeway_takes_no_narrow_gap_near_a_robot_clear_of_walls():
+    # A wall 0.3 m ahead with a 0.3 m gap straight on and open ground round its end at y = 1 m.
+    # The robot stands clear of it: the route keeps the full half width, even within the radius.
+    m = OdomMap((-1.5, -2.0, 3.0, 2.0))
+    m.update(_scan(walls=lambda x, y: (np.abs(x - 0.3) < 0.03) & (np.abs(y) > 0.15) & (y < 1.0), n=80),
+             (0.0, 0.0, 0.0))
+    r = m.route((0.0, 0.0), (2.0, 0.0), half_width_m=0.3, start_free_radius_m=0.65)
+    assert r is not None
+    assert r.xy[np.argmin(np.abs(r.xy[:, 0] - 0.3)), 1] > 1.0  # round the end
+
+
+def test_start_leeway_lets_a_wedged_robot_out_only_through_ground_as_clear():
+    # The robot stands 0.15 m before a wall across x = 0.2 m (inside the 0.3 m half width). A
+    # 0.15 m gap opens 0.35 m to its left, right toward the goal; a 0.8 m one at y = -1.2 m. It
+    # may back away from the wall, but not squeeze through the gap it could not plan through.
+    def wall(x, y):
+        return (np.abs(x - 0.2) < 0.03) & (np.abs(y - 0.35) > 0.075) & (np.abs(y + 1.2) > 0.4)
+
+    m = OdomMap((-1.5, -2.0, 2.0, 2.0))
+    m.update(_scan(walls=wall, n=80), (0.0, 0.0, 0.0))
+    assert m.route((0.0, 0.0), (1.0, 0.35), half_width_m=0.3) is None  # no leeway: cannot even start
+    r = m.route((0.0, 0.0), (1.0, 0.35), half_width_m=0.3, start_free_radius_m=0.65)
+    assert r is not None
+    assert r.xy[np.argmin(np.abs(r.xy[:, 0] - 0.2)), 1] < -0.8  # through the wide gap
+
+
 @given(st.floats(0.0, 10.0))
 def test_point_at_lies_on_the_route_at_that_distance(d):
     r = Route(xy=np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]]), length_m=3.0, unknown_m=0.0)

@@ -290,11 +290,14 @@ class OdomMap:
                 near = ndimage.distance_transform_edt(mask) * self.resolution <= prefer_radius_m
                 cost[near] *= 1.0 - prefer_discount
         blocked = clearance <= half_width_m
-        if start_free_radius_m > 0:
+        if start_free_radius_m > 0 and clearance[tuple(s)] <= half_width_m:
+            # A robot inside the inflated zone (drift, or it squeezed in) may leave it, through
+            # cells as clear as where it stands (less a cell); not through every cell nearby: that
+            # took gaps ahead the local planner then refused, and the robot stood before them.
             gx, gy = self.cell_centers()
             sx, sy = self.origin + (s + 0.5) * self.resolution
             near = np.hypot(gx[:, None] - sx, gy[None, :] - sy) <= start_free_radius_m
-            blocked &= ~(near & ~obstacle)
+            blocked &= ~(near & ~obstacle & (clearance >= clearance[tuple(s)] - self.resolution))
         cost[blocked] = np.inf
         cost[tuple(s)] = cost[tuple(g)] = 1.0
         return cost
@@ -307,8 +310,9 @@ class OdomMap:
         cost ``unknown_cost`` per metre, seen free ones 1, plus ``clearance_weight`` fading
         linearly to 0 at ``clearance_scale_m`` beyond the inflation (keeps the route centred).
         The start and goal cells are always passable (the robot stands on one; the other may be
-        unseen), and so are cells within ``start_free_radius_m`` of the start that are not
-        obstacles themselves (a robot standing near a wall can still leave). Cells within
+        unseen). A start inside the inflated zone (a robot standing near a wall) may leave it
+        through cells within ``start_free_radius_m`` of it that are at least as far from
+        obstacles as the start, less a cell; a start outside it gets no such leeway. Cells within
         ``prefer_radius_m`` of ``prefer_xy`` ((K, 2) odom [m], the last route) cost
         ``prefer_discount`` less: with walls that come and go a cell or two between scans, two
         ways round an obstacle can swap places as the cheaper, and a robot that turns toward each
