@@ -367,3 +367,16 @@ def test_no_blind_turn_where_the_last_scan_saw_uneven_ground():
     nav.pose = np.zeros(3)
     nav._memory = [(np.zeros(3), box)]
     assert not nav._uneven_near()
+    # Nor are the mixed floor-and-box heights of the walkable cells along its foot (random-352: a
+    # back-out refused for them), most of the ground round the robot recalled without heights.
+    foot = np.zeros((40, 40), bool)
+    foot[19:27, 19:27] = True
+    foot &= ~np.asarray(box["walls"])
+    elev = np.where(foot, 0.08, np.asarray(box["elevation"])).astype(np.float32)
+    elev[:19, :] = np.nan
+    nav._memory = [(np.zeros(3), box.with_layers(elevation=elev))]
+    assert not nav._uneven_near()
+    ramp_nan = ramp_z.astype(np.float32).copy()
+    ramp_nan[:, :10] = np.nan
+    nav._memory = [(np.zeros(3), flat.with_layers(elevation=ramp_nan))]
+    assert nav._uneven_near()  # the ramp still is

@@ -177,14 +177,19 @@ def _wedged(status: PlanStatus, rec: CycleRecord) -> bool:
 def _ground_varies(hm: HeightMap | None, center_xy=(0.0, 0.0), *, radius_m: float, threshold_m: float,
                    walkable_only: bool) -> bool:
     """Whether ``hm``'s heights within ``radius_m`` [m] of ``center_xy`` (its frame) span more than
-    ``threshold_m`` [m] (5th to 95th percentile; with ``walkable_only``, walkable cells only, so a
-    box beside the robot is no slope)."""
+    ``threshold_m`` [m] (5th to 95th percentile; with ``walkable_only``, walkable cells not next to
+    a seen unwalkable one, so a box beside the robot is no slope, nor are the mixed floor-and-box
+    heights of the cells along its foot)."""
     if hm is None or "elevation" not in hm:
         return False
     xs, ys = hm.cell_centers()
     near = np.hypot(xs[:, None] - center_xy[0], ys[None, :] - center_xy[1]) <= radius_m
     if walkable_only and "walkable" in hm:
-        near &= np.asarray(hm["walkable"], bool)
+        from scipy import ndimage
+
+        walkable = np.asarray(hm["walkable"], bool)
+        blocked = ~walkable & (~np.asarray(hm["unknown"], bool) if "unknown" in hm else True)
+        near &= walkable & ~ndimage.binary_dilation(blocked, structure=np.ones((3, 3), bool))
     z = np.asarray(hm["elevation"], float)[near]
     z = z[np.isfinite(z)]
     return bool(z.size >= 4 and np.percentile(z, 95) - np.percentile(z, 5) > threshold_m)
