@@ -179,6 +179,8 @@ class NavigatorConfig:
     route_unknown_cost: float = 1.25
     route_max_detour_m: float = 3.0
     route_recall_radius_m: float = 1.5
+    max_tried_ways: int = 2
+    tried_way_m: float = 0.8
     turn_margin_m: float = 0.02
     max_backup_m: float = 0.3
     gyro_calibration_s: float = 3.0

@@ -380,3 +380,30 @@ def test_no_blind_turn_where_the_last_scan_saw_uneven_ground():
     ramp_nan[:, :10] = np.nan
     nav._memory = [(np.zeros(3), flat.with_layers(elevation=ramp_nan))]
     assert nav._uneven_near()  # the ramp still is
+
+
+def test_before_giving_up_the_navigator_tries_another_way_round():
+    # A wall across x = 1 m with a gap straight on (0.9 m wide) and one at y = 1.4 m: the route
+    # takes the first; marked as tried, the next one takes the other, and the counters restart.
+    wall = [(1.0, y) for y in np.arange(-1.5, 2.0, 0.05) if abs(y) > 0.45 and abs(y - 1.4) > 0.45]
+    nav, _ = _nav_with_obstacles(wall)
+    nav._odom_map.updates = 1  # as after a scan
+    nav._no_path_tries, nav._best_cycle = 3, -20
+    first = nav._find_route()
+    assert abs(first.xy[np.argmin(np.abs(first.xy[:, 0] - 1.0)), 1]) < 0.2
+    assert nav._try_another_way("test")
+    second = nav._last_route
+    assert abs(second.xy[np.argmin(np.abs(second.xy[:, 0] - 1.0)), 1] - 1.4) < 0.2
+    assert nav._no_path_tries == 0 and nav._best_cycle == -1 and nav._route_exit_m is not None
+    assert any(e["kind"] == "route" and "tried" in e["message"] for e in nav.events)
+    nav._try_another_way("test")
+    assert nav._tried_ways == nav.config.navigator.max_tried_ways == 2
+    assert not nav._try_another_way("test")  # no more tries
+
+
+def test_with_one_way_only_the_navigator_does_not_pretend_another():
+    wall = [(1.0, y) for y in np.arange(-2.0, 2.0, 0.05) if abs(y) > 0.45]
+    nav, _ = _nav_with_obstacles(wall)
+    nav._odom_map.updates = 1
+    assert not nav._try_another_way("test")
+    assert any("no other way" in e["message"] for e in nav.events)

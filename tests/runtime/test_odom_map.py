@@ -186,3 +186,26 @@ def test_mark_stood_frees_unseen_cells_under_the_body_only():
         m.mark_stood([0.0, np.nan, 0.0], half_length_m=0.14, half_width_m=0.1)
     with pytest.raises(InvalidInput, match="half extents"):
         m.mark_stood([0.0, 0.0, 0.0], half_length_m=0.0, half_width_m=0.1)
+
+
+def test_a_way_marked_tried_sends_the_route_round_another_way():
+    # A wall across x = 1 m with two gaps, 0.6 m wide at y = 0 (straight on) and at y = 1.2 m.
+    def wall(x, y):
+        return (np.abs(x - 1.0) < 0.03) & (np.abs(y) > 0.3) & (np.abs(y - 1.2) > 0.3)
+
+    m = OdomMap((-1.0, -2.0, 3.0, 2.0))
+    m.update(_scan(walls=wall, n=80), (0.0, 0.0, 0.0))
+    first = m.route((0.0, 0.0), (2.0, 0.0), half_width_m=0.2)
+    assert abs(first.xy[np.argmin(np.abs(first.xy[:, 0] - 1.0)), 1]) < 0.1
+    s = first.cumulative_m()
+    assert m.mark_tried(first.xy[(s >= 0.2) & (s <= 1.4)], radius_m=0.15, cost=20.0) > 0
+    second = m.route((0.0, 0.0), (2.0, 0.0), half_width_m=0.2)
+    assert abs(second.xy[np.argmin(np.abs(second.xy[:, 0] - 1.0)), 1] - 1.2) < 0.1
+    # Marked ways still take a route when there is no other one.
+    m.mark_tried(second.xy[(second.cumulative_m() >= 0.2)][:30], radius_m=0.15, cost=20.0)
+    assert m.route((0.0, 0.0), (2.0, 0.0), half_width_m=0.2) is not None
+    for bad in (dict(xy=np.zeros((3,)), radius_m=0.1, cost=1.0), dict(xy=[[np.nan, 0.0]], radius_m=0.1, cost=1.0),
+                dict(xy=[[0.0, 0.0]], radius_m=0.0, cost=1.0), dict(xy=[[0.0, 0.0]], radius_m=0.1, cost=-1.0)):
+        with pytest.raises(InvalidInput):
+            m.mark_tried(bad.pop("xy"), **bad)
+    assert m.mark_tried([[50.0, 50.0]], radius_m=0.1, cost=1.0) == 0  # off the map

@@ -174,6 +174,14 @@ def _wedged(status: PlanStatus, rec: CycleRecord) -> bool:
     return status is PlanStatus.NO_PATH and rec.start_escape_m > 0
 
 
+# Route stretches given up on (Navigator._try_another_way): how wide a band, and how dear a metre
+# of it is next to the 1-1.25 of seen and unseen ground (any detour within route_max_detour_m wins).
+# Routes through two different gaps pass at least twice the route's half width (0.35 m) apart, so
+# a band this wide covers every way through the gap tried and none through the next.
+_TRIED_RADIUS_M = 0.3
+_TRIED_COST = 20.0
+
+
 def _ground_varies(hm: HeightMap | None, center_xy=(0.0, 0.0), *, radius_m: float, threshold_m: float,
                    walkable_only: bool) -> bool:
     """Whether ``hm``'s heights within ``radius_m`` [m] of ``center_xy`` (its frame) span more than
@@ -372,6 +380,7 @@ class Navigator:
         self._route: Route | None = None
         self._last_route: Route | None = None  # the route kept to (see OdomMap.route's prefer_xy)
         self._route_exit_m: float | None = None  # in route mode: leave it once this close to the goal
+        self._tried_ways = 0  # route stretches given up on (OdomMap.mark_tried)
         self._match_refs: list[np.ndarray] = []  # obstacle points of the last scans, odom frame
         self._gyro_bias_samples: list[float] = []
         # (IMU yaw, time, heading estimate) at the moment the heading is anchored
@@ -524,6 +533,46 @@ class Navigator:
         self._best_goal_distance, self._best_cycle = route.length_m, len(self.cycles) - 1
         self._log("route", f"{why}: following the odom map's route round what it has seen",
                   exit_goal_distance_m=self._route_exit_m)
+        return True
+
+    def _try_another_way(self, why: str) -> bool:
+        """Before giving up as stuck: mark the route's next stretch as tried and take another route.
+
+        The odom map's route can lead through a gap the local planner refuses (corners half
+        seen, cells near the robot the route lets it leave through): the robot then stands before
+        it until it gives up. Marking ``tried_way_m`` of the route ahead (from 0.2 m on) costly
+        (:meth:`OdomMap.mark_tried`) sends the next route another way, if one exists within its
+        detour limit; the progress and recovery counters restart for it. At most
+        ``max_tried_ways`` times a run. False (stop as stuck) when there is no other way.
+        """
+        nav = self.config.navigator
+        if self.goal is None or not nav.odom_map or self._tried_ways >= nav.max_tried_ways:
+            return False
+        self._last_route = None  # its preference would pull the new route back onto the old one
+        route = self._find_route()
+        if route is None:
+            return False
+        s = route.cumulative_m()
+        stretch = route.xy[(s >= 0.2) & (s <= 0.2 + nav.tried_way_m)]
+        if len(stretch) == 0:
+            return False
+        self._odom_map.mark_tried(stretch, radius_m=_TRIED_RADIUS_M, cost=_TRIED_COST)
+        self._tried_ways += 1
+        self._last_route = None
+        new = self._find_route()
+        # Both leave from the robot: the new way is another when it passes most of the stretch by.
+        if new is None or np.mean(np.hypot(*(stretch[:, None, :] - new.xy[None, :, :]).transpose(2, 0, 1))
+                                  .min(axis=1) <= _TRIED_RADIUS_M) >= 0.5:
+            self._log("route", f"{why}; no other way round than the one tried")
+            return False
+        self._route_exit_m = self.goal_distance_m() - 0.3
+        self._best_goal_distance, self._best_cycle = new.length_m, len(self.cycles) - 1
+        self._no_path_tries = 0
+        self._goal_blocked_count = 0
+        self._wide_scan = False
+        self._log("route", f"{why}: marked {nav.tried_way_m:.1f} m of the route ahead as tried; "
+                  f"another way, {new.length_m:.2f} m (try {self._tried_ways} of {nav.max_tried_ways})",
+                  tried_xy=stretch.tolist(), route_length_m=new.length_m)
         return True
 
     def _make_turn_room(self, angle_rad: float, hm: HeightMap | None = None) -> str:
@@ -913,6 +962,9 @@ class Navigator:
                 self._emit(rec)
                 return rec
             if self._goal_blocked_count >= 2:
+                if not blocked and self._try_another_way("standing at the closest reachable point to the goal"):
+                    self._emit(rec)
+                    return rec
                 self._stop(NavStatus.STUCK, "the goal cannot be reached: it lies inside an obstacle or behind "
                            f"one, and the robot stands at the closest reachable point, {self.goal_distance_m():.2f} m "
                            "from it (estimate), in two scans")
@@ -974,7 +1026,8 @@ class Navigator:
             d = self.goal_distance_m() if route is None else route.length_m
             if d < self._best_goal_distance - 0.2:
                 self._best_goal_distance, self._best_cycle = d, rec.index
-            elif rec.index - self._best_cycle >= nav.no_progress_cycles:
+            elif rec.index - self._best_cycle >= nav.no_progress_cycles and \
+                    not self._try_another_way(f"no progress along the way in {nav.no_progress_cycles} cycles"):
                 self._stop(NavStatus.STUCK, f"no progress toward the goal in {nav.no_progress_cycles} cycles "
                            f"({'shortest route' if route is not None else 'closest'} "
                            f"{self._best_goal_distance:.2f} m)")
@@ -1001,7 +1054,8 @@ class Navigator:
         self._goto(NavState.RECOVER, f"plan {status}: {message}")
         if self.goal is not None:
             self._enter_route_mode("no way seen toward the goal")
-        if self._no_path_tries > nav.max_no_path_tries:
+        if self._no_path_tries > nav.max_no_path_tries and \
+                not self._try_another_way(f"no path after {nav.max_no_path_tries} recovery attempts"):
             self._stop(NavStatus.STUCK, f"no path after {nav.max_no_path_tries} recovery attempts")
             return
         tof = rec.tof  # the scan's forward reading (the pan head may still be turning back now)

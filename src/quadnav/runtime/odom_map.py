@@ -89,6 +89,8 @@ class OdomMap:
         self.origin = (x0, y0)
         shape = (max(1, math.ceil((x1 - x0) / resolution)), max(1, math.ceil((y1 - y0) / resolution)))
         self.state = np.zeros(shape, np.uint8)
+        # Extra route cost [1/m] on ways the robot tried and could not follow (see mark_tried).
+        self.tried = np.zeros(shape, np.float32)
         self.updates = 0
 
     @classmethod
@@ -203,6 +205,37 @@ class OdomMap:
             changed += int(unseen.sum())
         return changed
 
+    def mark_tried(self, xy, *, radius_m: float, cost: float) -> int:
+        """Make a way the robot tried and could not follow costly for later routes.
+
+        The map cannot tell a gap its planner refuses (box corners half seen, a drifted wall) from
+        one it takes; the robot standing before it, cycle after cycle, can. Cells within
+        ``radius_m`` [m] of the points ``xy`` ((K, 2), odom frame [m]) cost ``cost`` [1/m] more
+        from now on (the larger of this and what they had): a route still goes there when there is
+        no other way, but it takes any other within its detour limit first.
+
+        Returns
+        -------
+        int
+            Number of cells inside the map now marked.
+        """
+        from scipy import ndimage
+
+        xy = np.asarray(xy, float)
+        if xy.ndim != 2 or xy.shape[1] != 2 or not np.isfinite(xy).all():
+            raise InvalidInput(f"mark_tried needs finite points of shape (K, 2), got {xy.shape}")
+        if not (math.isfinite(radius_m) and radius_m > 0 and math.isfinite(cost) and cost >= 0):
+            raise InvalidInput(f"mark_tried needs radius > 0 m and cost >= 0, got {radius_m!r}, {cost!r}")
+        cells = self.xy_to_cell(xy)
+        cells = cells[self._inside(cells)]
+        if not len(cells):
+            return 0
+        seeds = np.ones(self.shape, bool)
+        seeds[cells[:, 0], cells[:, 1]] = False
+        near = ndimage.distance_transform_edt(seeds) * self.resolution <= radius_m
+        np.maximum(self.tried, np.where(near, np.float32(cost), np.float32(0.0)), out=self.tried)
+        return int(near.sum())
+
     def recall(self, hm: HeightMap, pose, *, radius_m: float, free: bool = True) -> HeightMap:
         """Fill the cells of ``hm`` (body frame at ``pose``) that it did not see, within ``radius_m``
         [m] of the robot, with what this map holds there: obstacles become walls and, with
@@ -280,7 +313,7 @@ class OdomMap:
         else:
             clearance = np.full(self.shape, np.inf)
         free_extra = clearance_weight * np.clip(1.0 - (clearance - half_width_m) / clearance_scale_m, 0.0, 1.0)
-        cost = np.where(self.state == UNKNOWN, unknown_cost, 1.0) + free_extra
+        cost = np.where(self.state == UNKNOWN, unknown_cost, 1.0) + free_extra + self.tried
         if prefer_xy is not None and len(prefer_xy):
             pc = self.xy_to_cell(np.asarray(prefer_xy, float).reshape(-1, 2))
             pc = pc[self._inside(pc)]
@@ -316,7 +349,8 @@ class OdomMap:
         ``prefer_radius_m`` of ``prefer_xy`` ((K, 2) odom [m], the last route) cost
         ``prefer_discount`` less: with walls that come and go a cell or two between scans, two
         ways round an obstacle can swap places as the cheaper, and a robot that turns toward each
-        in turn goes nowhere. ``cost_options`` are those of :meth:`route_costs`. Uses
+        in turn goes nowhere. Ways marked with :meth:`mark_tried` cost that much more.
+        ``cost_options`` are those of :meth:`route_costs`. Uses
         scikit-image's geometric minimum-cost path (8-connected, diagonals cost sqrt 2).
         """
         from skimage.graph import MCP_Geometric
