@@ -177,7 +177,7 @@ class NavigatorConfig:
     odom_map: bool = True
     route_lookahead_m: float = 2.0
     route_unknown_cost: float = 1.25
-    route_max_detour_m: float = 3.0
+    route_max_detour_m: float = 5.0
     route_recall_radius_m: float = 1.5
     max_tried_ways: int = 2
     tried_way_m: float = 0.8

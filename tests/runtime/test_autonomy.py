@@ -87,8 +87,10 @@ def test_tof_obstacle_stops_and_rescans(tmp_path):
 
 def test_blocked_course_ends_stuck(tmp_path):
     cfg = config_from_dict({"navigator": {"no_progress_cycles": 4}})
-    res = run_world(_corridor([{"center": [1.2, 0.0], "size": [0.2, 1.7, 0.4]}]), seed=3, out_dir=None,
-                    video=False, max_time_s=300, config=cfg)
+    # Closed behind the start too: with the corridor open there, the odom map's route walks round
+    # its end to the goal (a real way, 5 m longer than the straight line).
+    boxes = [{"center": [1.2, 0.0], "size": [0.2, 1.7, 0.4]}, {"center": [-0.6, 0.0], "size": [0.1, 1.9, 0.4]}]
+    res = run_world(_corridor(boxes), seed=3, out_dir=None, video=False, max_time_s=300, config=cfg)
     m = res.metrics
     assert m["status"] == "stuck", m
     assert m["falls"] == 0
