@@ -402,7 +402,7 @@ def test_before_giving_up_the_navigator_tries_another_way_round():
 
 
 def test_with_one_way_only_the_navigator_does_not_pretend_another():
-    wall = [(1.0, y) for y in np.arange(-4.5, 4.5, 0.05) if abs(y) > 0.45]  # across the whole map
+    wall = [(1.0, y) for y in np.arange(-3.99, 3.99, 0.05) if abs(y) > 0.45]  # across the whole map
     nav, _ = _nav_with_obstacles(wall)
     nav._odom_map.updates = 1
     assert not nav._try_another_way("test")
