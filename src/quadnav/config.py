@@ -92,6 +92,12 @@ class PerceptionConfig:
     occluder_height_m: float = 0.03
     max_step_m: float = 0.06
     tof_fov_deg: float = 25.0
+    # A ToF reading nearer than min_depth_m marks an obstacle unless the planar ground the camera
+    # sees round the beam explains it (on a ramp the beam meets the incline that near): readings
+    # no nearer than that ground would read, less tof_ground_tolerance_m [m], are ground.
+    # tof_ground = false marks every near reading (the behaviour before).
+    tof_ground: bool = True
+    tof_ground_tolerance_m: float = 0.02
     stride: int = 1
 
 

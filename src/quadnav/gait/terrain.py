@@ -22,7 +22,7 @@ import numpy as np
 from quadnav.errors import InvalidInput, Unreachable
 from quadnav.types import HeightMap
 
-__all__ = ["Terrain", "as_terrain", "FootholdChoice", "choose_foothold", "flat_terrain"]
+__all__ = ["Terrain", "as_terrain", "FootholdChoice", "choose_foothold", "flat_terrain", "fill_unseen"]
 
 HeightFn = Callable[[np.ndarray], np.ndarray]
 
@@ -102,6 +102,77 @@ def _heightmap_fn(hm: HeightMap) -> HeightFn:
         return z
 
     return fn
+
+
+def fill_unseen(hm: HeightMap, points_xyz: np.ndarray | None = None, *, radius_m: float = 0.6,
+                fit_radius_m: float | None = None) -> HeightMap:
+    """Heights for the unseen cells round the robot, interpolated from the seen ground and ``points_xyz``.
+
+    The camera never sees the ground under and just ahead of the robot (its minimum range and
+    field of view), so a height map leaves it NaN, and footholds there have no height: on a
+    ramp the terrain-following gait could not be planned at all. The ground there is known
+    otherwise: the feet stand on it (``points_xyz``, the ground under each foot from the
+    measured joint angles and the IMU), and it meets the seen ground round the blind zone. This
+    fills the NaN cells within ``radius_m`` of the map's origin (the robot) by linear
+    interpolation (Delaunay) between those feet and the walkable seen cells within
+    ``fit_radius_m``, and by the nearest of them outside their convex hull. A uniform slope
+    comes out as that slope, the foot of a ramp as a blend from the floor under the feet to the
+    incline ahead; a box's top is no walkable ground and is not spread into the gap.
+
+    Parameters
+    ----------
+    hm : HeightMap
+        ``elevation`` (NaN unseen), optionally ``walkable`` and ``unknown``; robot at the origin.
+    points_xyz : ndarray, shape (K, 3), optional
+        Known ground points (x, y, elevation) in the map's frame [m], e.g. under the feet.
+    radius_m : float
+        Unseen cells this close to the origin are filled [m].
+    fit_radius_m : float, optional
+        Seen cells this close to the origin are interpolated from [m] (default ``radius_m`` + 0.2).
+
+    Returns
+    -------
+    HeightMap
+        ``hm`` itself when nothing is filled, else a copy with the new ``elevation``
+        (``meta["filled_cells"]`` counts the cells). Other layers are unchanged: the cells stay
+        unknown to the planner; only the gait's footholds use the heights.
+    """
+    from scipy.interpolate import griddata
+
+    e = np.asarray(hm["elevation"], dtype=np.float64)
+    xs, ys = hm.cell_centers()
+    r = np.hypot(xs[:, None], ys[None, :])
+    hole = ~np.isfinite(e) & (r <= radius_m)
+    if not hole.any():
+        return hm
+    seen = np.isfinite(e) & (r <= (radius_m + 0.2 if fit_radius_m is None else fit_radius_m))
+    if "walkable" in hm:
+        seen &= np.asarray(hm["walkable"], bool)
+    if "unknown" in hm:
+        seen &= ~np.asarray(hm["unknown"], bool)
+    ii, jj = np.nonzero(seen)
+    pts = np.column_stack([xs[ii], ys[jj]])
+    vals = e[ii, jj]
+    if points_xyz is not None:
+        q = np.asarray(points_xyz, dtype=np.float64).reshape(-1, 3)
+        q = q[np.all(np.isfinite(q), axis=1)]
+        pts, vals = np.vstack([pts, q[:, :2]]), np.concatenate([vals, q[:, 2]])
+    if len(vals) < 3:
+        return hm
+    hi, hj = np.nonzero(hole)
+    tgt = np.column_stack([xs[hi], ys[hj]])
+    try:
+        z = griddata(pts, vals, tgt, method="linear")
+    except Exception:  # noqa: BLE001 - degenerate (collinear) points: nearest only
+        z = np.full(len(tgt), np.nan)
+    out_hull = ~np.isfinite(z)
+    if out_hull.any():
+        z[out_hull] = griddata(pts, vals, tgt[out_hull], method="nearest")
+    filled = e.copy()
+    filled[hi, hj] = z
+    out = hm.with_layers(elevation=filled.astype(np.asarray(hm["elevation"]).dtype))
+    out.meta["filled_cells"] = int(hole.sum())
+    return out
 
 
 def as_terrain(terrain: HeightMap | HeightFn | Terrain | None, *, frame: str | None = None) -> Terrain | None:

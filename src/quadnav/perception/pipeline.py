@@ -74,6 +74,8 @@ PERCEIVE_DEFAULTS: dict[str, Any] = {
     "occluder_height_m": 0.03,
     "max_step_m": 0.06,
     "tof_fov_deg": 25.0,
+    "tof_ground": True,
+    "tof_ground_tolerance_m": 0.02,
     "stride": 1,
 }
 
@@ -205,7 +207,8 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
              t_slope: float = 6.0, t_min: float = 1.5, t_max: float = 10.0,
              threshold_mode: Literal["sensor_distance", "paper_index"] = "sensor_distance",
              occlusion: Literal["polar", "ray", "none"] = "ray", occluder_height_m: float = 0.03,
-             max_step_m: float = 0.06, tof_fov_deg: float = 25.0, stride: int = 1,
+             max_step_m: float = 0.06, tof_fov_deg: float = 25.0, tof_ground: bool = True,
+             tof_ground_tolerance_m: float = 0.02, stride: int = 1,
              tof: Any = None, roll_rad: float | None = None, pitch_rad: float | None = None,
              center_xy: tuple[float, float] = (0.0, 0.0), max_pan_rad: float = MAX_PAN_RAD,
              return_floorless: bool = False, return_voxels: bool = False,
@@ -242,6 +245,10 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
         Robot's maximum step; larger neighbour differences are walls [m].
     tof_fov_deg : float
         ToF cone [deg].
+    tof_ground, tof_ground_tolerance_m : bool, float
+        Whether a near ToF reading that the planar ground round the beam explains (no nearer
+        than that ground would read, less the tolerance [m]) is left as ground rather than
+        marked an obstacle (:func:`~quadnav.perception.tof.fuse_tof`; needs the floor height).
     stride : int
         Pixel stride of the back-projection.
     tof : (RangeReading, T_body_tof) or a list of them, optional
@@ -408,7 +415,9 @@ def perceive(frames: Sequence[DepthFrame] | DepthFrame, *, min_depth_m: float = 
                                                     "used": False})
             continue
         hm_w = fuse_tof(hm_w, reading, T_body_tof=T_level_body @ np.asarray(T_body_tof, float), fov_deg=tof_fov_deg,
-                        min_camera_range_m=min_depth_m, max_step_m=max_step_m)
+                        min_camera_range_m=min_depth_m, max_step_m=max_step_m,
+                        floor_z_m=fz if tof_ground and math.isfinite(fz) else None,
+                        ground_tolerance_m=tof_ground_tolerance_m)
     timings["tof"] += time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     hm_w.meta["timings_s"] = dict(timings)

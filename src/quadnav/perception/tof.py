@@ -5,6 +5,15 @@ by the same pan servo, covers that gap. A valid reading nearer than the camera's
 means something is there: the cells of its beam footprint at that range become obstacles
 (layer ``tof_obstacle``, which also makes them walls and unwalkable). Readings beyond the
 camera's minimum range add nothing the camera does not already see, and are ignored.
+
+The sensor looks down at the ground (20 deg), so on a ramp its beam meets the *ground* nearer than
+the camera's minimum range. :func:`fuse_tof` (given the floor height) therefore asks whether the
+ground the camera sees round the beam would explain the reading: where that ground is planar
+(a plane fits its walkable cells within ``GROUND_MAX_RMS_M``), the cone is cast on the plane
+(:func:`ground_range_m`), and a reading no nearer than that ground range minus a tolerance is
+the ground itself, not an obstacle. Only the planar case is trusted: round a stair's riser the
+floor and the tread fit no plane, so a near reading there stays an obstacle, as do readings
+with no seen ground round them and readings much nearer than the ground (a box, a post).
 """
 
 from __future__ import annotations
@@ -18,7 +27,15 @@ from quadnav.errors import InvalidInput
 from quadnav.perception.walls import walls_map
 from quadnav.types import HeightMap
 
-__all__ = ["tof_footprint", "fuse_tof", "tof_reading_used"]
+__all__ = ["tof_footprint", "fuse_tof", "tof_reading_used", "ground_range_m", "GROUND_RADIUS_M",
+           "GROUND_MAX_RMS_M", "GROUND_MIN_CELLS"]
+
+#: Walkable cells within this horizontal distance [m] of the beam axis' hit give the ground plane.
+GROUND_RADIUS_M = 0.2
+#: The ground there counts as planar when a plane fits it within this RMS residual [m].
+GROUND_MAX_RMS_M = 0.01
+#: Fewest walkable cells a ground plane is fitted to.
+GROUND_MIN_CELLS = 8
 
 
 def tof_footprint(shape: tuple[int, int], resolution: float, origin: tuple[float, float], range_m: float,
@@ -69,8 +86,74 @@ def tof_reading_used(reading: RangeReading, *, min_camera_range_m: float = 0.35,
                 and min_range_m <= reading.range_m < min_camera_range_m)
 
 
+def _cone_directions(fov_deg: float, rings: int = 3, per_ring: int = 24) -> np.ndarray:
+    """Unit ray directions (N, 3) filling a cone of ``fov_deg`` round +x (the axis first)."""
+    half = math.radians(fov_deg) / 2.0
+    out = [np.array([1.0, 0.0, 0.0])]
+    for k in range(1, rings + 1):
+        a = half * k / rings
+        for phi in np.linspace(0.0, 2 * math.pi, per_ring, endpoint=False):
+            out.append(np.array([math.cos(a), math.sin(a) * math.cos(phi), math.sin(a) * math.sin(phi)]))
+    return np.asarray(out)
+
+
+def ground_range_m(hm: HeightMap, range_m: float, *, T_body_tof: np.ndarray, floor_z_m: float,
+                   fov_deg: float = 25.0) -> float:
+    """The reading the ground round the beam would give: the nearest return of the cone on its plane [m].
+
+    The ground is the map's walkable cells (known, finite elevation, no wall) within
+    ``GROUND_RADIUS_M`` of where the beam's axis would be at ``range_m``; a plane is fitted to
+    their elevations and each ray of the cone is cast on it.
+
+    Parameters
+    ----------
+    hm : HeightMap
+        ``elevation`` [m above the floor] and ``walkable`` layers, in the frame of ``T_body_tof``.
+    range_m : float
+        The reading [m] (places the patch of ground looked at).
+    T_body_tof : ndarray, shape (4, 4)
+        Pose of the sensor in the map's (levelled) frame; the beam is its +x axis.
+    floor_z_m : float
+        Height of the floor in that frame [m] (elevations are above it).
+    fov_deg : float
+        Full cone angle [deg].
+
+    Returns
+    -------
+    float
+        The range [m]; NaN when the ground there is not known well enough (fewer than
+        ``GROUND_MIN_CELLS`` cells, or not planar within ``GROUND_MAX_RMS_M``); inf when no ray
+        of the cone meets the plane.
+    """
+    T = np.asarray(T_body_tof, dtype=np.float64)
+    p0 = T[:3, 3] - np.array([0.0, 0.0, float(floor_z_m)])
+    hx, hy = p0[:2] + float(range_m) * T[:2, 0]
+    xs, ys = hm.cell_centers()
+    near = np.hypot(xs[:, None] - hx, ys[None, :] - hy) <= GROUND_RADIUS_M
+    e = np.asarray(hm["elevation"], float)
+    ok = near & np.isfinite(e)
+    if "walkable" in hm:
+        ok &= np.asarray(hm["walkable"], bool)
+    if ok.sum() < GROUND_MIN_CELLS:
+        return float("nan")
+    ii, jj = np.nonzero(ok)
+    A = np.column_stack([xs[ii], ys[jj], np.ones(ii.size)])
+    coef, *_ = np.linalg.lstsq(A, e[ok], rcond=None)
+    if float(np.sqrt(np.mean((e[ok] - A @ coef) ** 2))) > GROUND_MAX_RMS_M:
+        return float("nan")
+    # plane z = a x + b y + c; ray p0 + s v meets it at s = (a p0x + b p0y + c - p0z) / (vz - a vx - b vy)
+    v = _cone_directions(fov_deg) @ T[:3, :3].T
+    num = coef[0] * p0[0] + coef[1] * p0[1] + coef[2] - p0[2]
+    den = v[:, 2] - coef[0] * v[:, 0] - coef[1] * v[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = num / den
+    s = s[np.isfinite(s) & (s > 0)]
+    return float(s.min()) if s.size else float("inf")
+
+
 def fuse_tof(hm: HeightMap, reading: RangeReading, *, T_body_tof: np.ndarray, fov_deg: float = 25.0,
-             min_camera_range_m: float = 0.35, min_range_m: float = 0.05, max_step_m: float = 0.06) -> HeightMap:
+             min_camera_range_m: float = 0.35, min_range_m: float = 0.05, max_step_m: float = 0.06,
+             floor_z_m: float | None = None, ground_tolerance_m: float = 0.02) -> HeightMap:
     """Mark the ToF beam's footprint as obstacle when the reading is nearer than the camera can see.
 
     Parameters
@@ -89,17 +172,32 @@ def fuse_tof(hm: HeightMap, reading: RangeReading, *, T_body_tof: np.ndarray, fo
         The sensor's own minimum range (nearer readings are noise).
     max_step_m : float
         For recomputing ``walls`` / ``walkable`` with the new obstacles.
+    floor_z_m : float, optional
+        Height of the floor in the map's frame [m]. When given (and finite), a reading the
+        planar ground round the beam explains (no nearer than :func:`ground_range_m` minus
+        ``ground_tolerance_m``) is that ground and marks nothing; None: every near reading is
+        an obstacle.
+    ground_tolerance_m : float
+        How much nearer than the ground's range [m] a reading may be and still be the ground
+        (range noise, about 1.5 % of the range, and the map's cell heights).
 
     Returns
     -------
     HeightMap
         With ``tof_obstacle`` set (OR-ed with any earlier one) and ``walls`` / ``walkable`` /
-        ``unknown`` recomputed; ``meta["tof"]`` records what was done.
+        ``unknown`` recomputed; ``meta["tof"]`` records what was done (``ground_range_m``: the
+        ground's range, when it was looked at).
     """
     if not isinstance(reading, RangeReading):
         raise InvalidInput(f"reading must be a RangeReading, got {type(reading).__name__}")
     prev = hm["tof_obstacle"] if "tof_obstacle" in hm else np.zeros(hm.shape, bool)
     used = tof_reading_used(reading, min_camera_range_m=min_camera_range_m, min_range_m=min_range_m)
+    ground = float("nan")
+    if used and floor_z_m is not None and math.isfinite(floor_z_m):
+        ground = ground_range_m(hm, float(reading.range_m), T_body_tof=T_body_tof, floor_z_m=float(floor_z_m),
+                                fov_deg=fov_deg)
+        if reading.range_m >= ground - float(ground_tolerance_m):  # False for NaN: unknown ground
+            used = False  # the ground the camera sees, met nearer than the camera's range
     tof = prev.copy()
     if used:
         tof |= tof_footprint(hm.shape, hm.resolution, hm.origin, float(reading.range_m), T_body_tof, fov_deg=fov_deg)
@@ -111,6 +209,8 @@ def fuse_tof(hm: HeightMap, reading: RangeReading, *, T_body_tof: np.ndarray, fo
         layers["unknown"] = unknown
         layers["walkable"] = ~layers["walls"] & ~unknown
     out = hm.with_layers(tof_obstacle=tof, **layers)
-    out.meta.setdefault("tof", []).append({"range_m": float(reading.range_m), "status": reading.status,
-                                           "used": bool(used)})
+    rec = {"range_m": float(reading.range_m), "status": reading.status, "used": bool(used)}
+    if not math.isnan(ground):
+        rec["ground_range_m"] = ground if math.isfinite(ground) else None
+    out.meta.setdefault("tof", []).append(rec)
     return out

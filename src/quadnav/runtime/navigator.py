@@ -263,13 +263,52 @@ def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray,
     return out
 
 
-def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float) -> HeightMap:
+#: The seen ground within this distance [m] of a cell next to the blind zone gives its local plane.
+SLOPE_FIT_RADIUS_M = 0.15
+#: That ground is a plane (a ramp, not a box's edge) when the fit leaves at most this RMS residual [m].
+SLOPE_MAX_RMS_M = 0.015
+
+
+def _slope_down_to_robot(hm: HeightMap, cells: np.ndarray, unknown: np.ndarray, *, max_step_m: float,
+                         ground_m: float = 0.0) -> np.ndarray:
+    """Which of ``cells`` lie on seen ground that is a plane coming down to the robot's level.
+
+    For each cell, a plane is fitted to the seen, finite, non-wall cells within
+    ``SLOPE_FIT_RADIUS_M``; the cell is on a slope down to the robot when the fit is planar
+    (``SLOPE_MAX_RMS_M``) and the plane, carried on to the robot (the map's origin), is no more
+    than ``max_step_m`` above or below the ground the robot stands on (``ground_m``, elevation
+    [m]): a ramp, whose incline runs on into the blind zone, and not the flat top of a box (its
+    plane stays at the box's height) or an edge (floor and top fit no plane).
+    """
+    elev = np.asarray(hm["elevation"], float)
+    seen = ~unknown & np.isfinite(elev)
+    if "walls" in hm:
+        seen &= ~np.asarray(hm["walls"], bool)
+    xs, ys = hm.cell_centers()
+    out = np.zeros(cells.shape, bool)
+    for i, j in np.argwhere(cells):
+        near = seen & (np.hypot(xs[:, None] - xs[i], ys[None, :] - ys[j]) <= SLOPE_FIT_RADIUS_M)
+        if near.sum() < 6:
+            continue
+        ii, jj = np.nonzero(near)
+        A = np.column_stack([xs[ii], ys[jj], np.ones(ii.size)])
+        coef, *_ = np.linalg.lstsq(A, elev[ii, jj], rcond=None)
+        rms = float(np.sqrt(np.mean((elev[ii, jj] - A @ coef) ** 2)))
+        out[i, j] = rms <= SLOPE_MAX_RMS_M and abs(float(coef[2]) - ground_m) <= max_step_m
+    return out
+
+
+def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float, ground_m: float = 0.0) -> HeightMap:
     """Walls where a seen cell next to the unseen blind zone stands more than a step above the floor.
 
     The planner takes the blind zone round the robot (the camera never sees it) as floor at the
     robot's own level, since the robot stands there. The walls layer compares seen neighbours
     only, so the near face of a low box whose foot lies in the blind zone has no wall, and its
     flat top reads as walkable: the plan would step from the blind zone onto a 15-20 cm box.
+    A cell on a ramp is no such wall: where the seen ground round it is a plane that comes down
+    to the robot's level (:func:`_slope_down_to_robot`), the incline runs on into the blind zone
+    (at the foot of ``slope.toml``'s ramp the incline's cells beyond the blind zone, 10-12 cm up,
+    were walls and the plan stopped short of the ramp).
 
     Parameters
     ----------
@@ -279,6 +318,9 @@ def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float) -> He
         Radius of the blind zone [m] (``navigator.blind_zone_radius_m``).
     max_step_m : float
         Highest step the robot climbs [m] (the walls threshold).
+    ground_m : float
+        Elevation of the ground under the robot [m] (0 on the floor; up a ramp the map's floor
+        can be the floor below): where a ramp's plane must come down to.
 
     Returns
     -------
@@ -292,8 +334,15 @@ def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float) -> He
     unknown = np.isnan(elev) | (np.asarray(hm["unknown"], bool) if "unknown" in hm else False)
     xs, ys = hm.cell_centers()
     zone = unknown & (np.hypot(xs[:, None], ys[None, :]) <= radius_m)
+    if "recalled" in hm:
+        # Cells a recent scan saw (recall_scans) are no blind zone: that scan saw them walkable or
+        # walls and compared them with their neighbours. (Up a ramp the incline just ahead was
+        # seen a scan ago; only the crest beyond it counted as "next to the blind zone".)
+        zone &= ~(np.asarray(hm["recalled"], bool) & np.asarray(hm["walkable"], bool))
     ring = ndimage.binary_dilation(zone, structure=np.ones((3, 3), bool)) & ~unknown
     high = ring & (np.nan_to_num(elev, nan=0.0) > max_step_m)
+    if high.any():
+        high &= ~_slope_down_to_robot(hm, high, unknown, max_step_m=max_step_m, ground_m=ground_m)
     if not high.any():
         return hm
     out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | high,
@@ -424,6 +473,15 @@ class Navigator:
         pose_k, hm = self._memory[-1]
         return _ground_varies(hm, _to_body(pose_k, self.pose[:2]), radius_m=radius_m,
                               threshold_m=nav.blind_turn_uneven_m, walkable_only=True)
+
+    def _ground_under_m(self, hm: HeightMap) -> float:
+        """Elevation [m] of the ground under the robot in ``hm``: the map's floor lies ``floor_z_m``
+        below the body, the feet the nominal standing height (0 without a floor height)."""
+        fz = hm.meta.get("floor_z_m")
+        if fz is None or not math.isfinite(fz):
+            return 0.0
+        stand = float(getattr(self.robot, "body_height_m", 0.0)) + float(getattr(self.robot, "foot_radius_m", 0.0))
+        return -float(fz) - stand
 
     def _remember(self, hm: HeightMap) -> None:
         """Keep this scan's walls and walkable cells with the pose they were seen from."""
@@ -861,7 +919,7 @@ class Navigator:
         self._odom_map.update(hm, self.pose)
 
         hm = blind_zone_walls(hm, radius_m=nav.blind_zone_radius_m,
-                              max_step_m=self._perception.settings["max_step_m"])
+                              max_step_m=self._perception.settings["max_step_m"], ground_m=self._ground_under_m(hm))
         rec.heightmap = hm
         self._goto(NavState.PLAN, "height map ready")
         pp = self._plan(hm, rec)

@@ -17,7 +17,8 @@ import numpy as np
 from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
-from quadnav.gait.terrain import as_terrain
+from quadnav.gait.kinematics import leg_fk, pose_rotation
+from quadnav.gait.terrain import as_terrain, fill_unseen
 from quadnav.runtime.navigator import WalkResult, _ground_varies, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -108,6 +109,13 @@ class GaitWalker:
         When to run the IMU self-levelling loop: ``rough`` only with the rough-terrain gait
         (slopes, stairs). On flat ground its integrator fought the steering feedback across
         chained plans and tipped the robot in simulation, so it stays off there by default.
+    unseen_fill_radius_m : float
+        The terrain of rough walks and turns gets heights for the map's unseen cells within
+        this radius of the robot [m] (its own footprint and the camera's blind zone), from the
+        ground under the measured feet and the seen ground round them
+        (:func:`~quadnav.gait.terrain.fill_unseen`); 0 leaves them unknown (every rear foothold
+        was then unplannable and the rough walk fell back to a flat-ground plan, which tipped
+        the robot over at the foot of a ramp).
     """
 
     def __init__(self, robot: Any, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
@@ -115,7 +123,7 @@ class GaitWalker:
                  min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03,
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
                  leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
-                 odometry_scale: float = 1.0, rough_step_m: float = 0.3,
+                 odometry_scale: float = 1.0, rough_step_m: float = 0.3, unseen_fill_radius_m: float = 0.6,
                  execution: dict[str, Any] | None = None,
                  plan_overrides: dict[str, dict[str, Any]] | None = None) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
@@ -138,6 +146,7 @@ class GaitWalker:
             raise InvalidInput(f"odometry_scale must be in [0.2, 2], got {odometry_scale}")
         self.odometry_scale = float(odometry_scale)
         self.rough_step_m = float(rough_step_m)
+        self.unseen_fill_radius_m = float(unseen_fill_radius_m)
         self.execution = dict(execution or {})
         self.plan_overrides = {k: dict(v) for k, v in (plan_overrides or {}).items()}
         self.min_turn_rad = math.radians(min_turn_deg)
@@ -285,6 +294,27 @@ class GaitWalker:
         """
         return _ground_varies(hm, radius_m=radius_m, threshold_m=self.rough_threshold_m, walkable_only=walkable_only)
 
+    def _gait_terrain(self, hm: HeightMap | None, yaw: float = 0.0) -> HeightMap | None:
+        """``hm`` with its unseen cells round the robot filled for the gait (``unseen_fill_radius_m``).
+
+        The ground points are the feet: measured joint angles and IMU roll/pitch give them in
+        the levelled body frame, the map's ``floor_z_m`` turns their height into the map's
+        elevation; ``yaw`` [rad] is how far the body has turned since the map was made.
+        """
+        if hm is None or "elevation" not in hm or self.unseen_fill_radius_m <= 0:
+            return hm
+        pts = None
+        fz = hm.meta.get("floor_z_m")
+        if fz is not None and math.isfinite(fz):
+            try:
+                imu = self.robot.imu.read()
+                R = pose_rotation(np.array([0.0, 0.0, 0.0, float(imu.roll), float(imu.pitch), float(yaw)]))
+                feet = leg_fk(self.profile, np.asarray(self.robot.positions(), float)) @ R.T
+                pts = feet - np.array([0.0, 0.0, float(self.profile.foot_radius_m) + float(fz)])
+            except (QuadnavError, ValueError):
+                pts = None
+        return fill_unseen(hm, pts, radius_m=self.unseen_fill_radius_m)
+
     def turn(self, angle_rad: float, *, stop_check: Callable[[], str],
              heightmap: HeightMap | None = None) -> WalkResult:
         """Spot turn by ``angle_rad`` (positive = left); on uneven ground with the rough gait on the map."""
@@ -292,15 +322,16 @@ class GaitWalker:
             return WalkResult(np.zeros(3), 0.0)
         gait = self.turn_gait
         kwargs: dict[str, Any] = {}
-        if self._uneven_here(heightmap):
+        ground = self._gait_terrain(heightmap)  # with the ground under the feet: the camera never sees it
+        if self._uneven_here(ground):
             # On a slope or a stair a flat trot turn tips the robot: turn slowly on the terrain,
             # from the measured posture.
             gait = "rough"
             imu = self.robot.imu.read()
-            kwargs["terrain"] = heightmap
+            kwargs["terrain"] = ground
             try:
                 kwargs["initial_state"] = GaitState.measured(self.profile, self.robot.positions(), imu.roll,
-                                                             imu.pitch, terrain=heightmap)
+                                                             imu.pitch, terrain=ground)
             except QuadnavError:
                 pass
         try:
@@ -361,7 +392,10 @@ class GaitWalker:
         if distance_m < 0.03:
             return WalkResult(total, dist_total, "", tilt_max, {"gait": "turn"})
         # After a spot turn ``path`` is in the turned frame; the map is still in the scan's frame.
-        gait = self._choose_gait(path_in_map, heightmap, distance_m)
+        # The gait is chosen on the terrain it would walk: with the blind zone's ground (from the
+        # feet), a walk from the foot of a ramp onto it is rough even when the camera saw none of it.
+        ground = self._gait_terrain(heightmap, yaw=total[2])
+        gait = self._choose_gait(path_in_map, ground, distance_m)
         self.gaits_used.append(gait)
         if gait == "rough":
             # Feet slip back on inclines; short rough moves re-plan from the measured posture
@@ -370,7 +404,7 @@ class GaitWalker:
         terrain = None
         if gait == "rough" and heightmap is not None:
             # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
-            terrain = _rotated_terrain(heightmap, total[2]) if abs(total[2]) > 1e-6 else heightmap
+            terrain = _rotated_terrain(ground, total[2]) if abs(total[2]) > 1e-6 else ground
         try:
             plan = self._plan_from(path, gait, self._measured_start(terrain=terrain), terrain=terrain,
                                    stop_distance_m=min(distance_m, path.length_m), end_stance=True)
