@@ -351,7 +351,9 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
                  contact_threshold_n: float = 1.0, abort_tilt_rad: float = math.radians(60.0),
                  ramp_in_s: float = 0.3, lookahead_s: float | None = None, servo_lag_s: float = 0.02,
                  time_warp: bool = True, warp_deadband_m: float = 0.015, warp_span_m: float = 0.03,
-                 min_rate: float = 0.2, max_stretch: float = 4.0, on_tick: Any = None) -> ExecutionResult:
+                 min_rate: float = 0.2, max_stretch: float = 4.0, on_tick: Any = None,
+                 reach_down_mps: float = 0.0, reach_down_max_m: float = 0.02,
+                 reach_down_after: int = 3) -> ExecutionResult:
     """Run a gait plan at its control rate with onboard feedback.
 
     Parameters
@@ -395,11 +397,23 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
     on_tick : callable, optional
         ``on_tick(i, robot)`` after each tick (evaluators sample ground truth here); a truthy
         return value stops the plan there (``completed=False``), e.g. for a ToF safety stop.
+    reach_down_mps, reach_down_max_m, reach_down_after : float, float, int
+        Foot-contact compliance (0 = off): a foot the plan has in stance that has not touched for
+        ``reach_down_after`` ticks moves down at ``reach_down_mps``, at most ``reach_down_max_m``
+        below the plan, until it touches; its next swing starts from there and lands where the
+        plan says. Position-controlled legs put millimetres between a loaded and an unloaded
+        foot: at the crest of ``slope.toml``'s ramp the body pitched nose-up beyond the plan as
+        the rear feet slipped, the front feet hung in the air for seconds while the plan had
+        them in stance, and the robot tipped over backwards.
 
     Returns
     -------
     ExecutionResult
     """
+    if not (math.isfinite(reach_down_mps) and reach_down_mps >= 0 and math.isfinite(reach_down_max_m)
+            and reach_down_max_m >= 0 and int(reach_down_after) >= 1):
+        raise InvalidInput("reach_down_mps and reach_down_max_m must be >= 0 and reach_down_after >= 1, got "
+                           f"{reach_down_mps}, {reach_down_max_m}, {reach_down_after}")
     if not isinstance(plan, GaitPlan):
         raise InvalidInput(f"plan must be a GaitPlan, got {type(plan).__name__}")
     dt = _control_dt(plan)
@@ -429,6 +443,10 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
     look = int(round((profile.servo.latency_s + servo_lag_s) / dt)) if lookahead_s is None else \
         int(round(lookahead_s / dt))
 
+    dz = np.zeros(4)  # reach-down offsets of the stance feet [m]
+    dz_lift = np.zeros(4)  # the offset a swing starts from
+    off = np.zeros(4, int)  # ticks a commanded stance foot has not touched
+    prev_cmd_stance = np.ones(4, bool)
     rows: dict[str, list] = {k: [] for k in ("t", "tau", "plan", "odo", "cmd", "qc", "qm", "c", "imu", "lev")}
     clipped = 0
     completed, reason = True, ""
@@ -471,7 +489,26 @@ def execute_plan(robot, plan: GaitPlan, profile, *, leveling: bool = True, feedb
             prev_stance_cmd = stance_cmd
         else:
             P = _sample_pose(plan.body_pose, tj)
-            target = F_j
+            target = F_j.copy()
+        if reach_down_mps > 0:
+            # A stance foot that carries no load (the ground is lower than the plan, or the body
+            # rocked onto the other feet) reaches down until it touches.
+            u_now = _sample(s_swing, tj)
+            for leg in range(4):
+                if stance_cmd[leg]:
+                    if contacts_plan[i_now, leg] and not touching[leg]:
+                        off[leg] += 1
+                        if off[leg] >= reach_down_after:
+                            dz[leg] = max(dz[leg] - reach_down_mps * dt, -reach_down_max_m)
+                    else:
+                        off[leg] = 0
+                    target[leg, 2] += dz[leg]
+                else:
+                    if prev_cmd_stance[leg]:
+                        dz_lift[leg], dz[leg], off[leg] = dz[leg], 0.0, 0
+                    u = float(u_now[leg])
+                    target[leg, 2] += dz_lift[leg] * (1.0 - u * u * (3.0 - 2.0 * u))
+            prev_cmd_stance = stance_cmd.copy()
         cmd_pose = P.copy()
         if leveling:
             cmd_pose[3:5] += lev.update(np.array([imu.roll, imu.pitch]), P_now[3:5], dt)

@@ -116,6 +116,9 @@ class GaitWalker:
         (:func:`~quadnav.gait.terrain.fill_unseen`); 0 leaves them unknown (every rear foothold
         was then unplannable and the rough walk fell back to a flat-ground plan, which tipped
         the robot over at the foot of a ramp).
+    reach_down_mps : float
+        In rough walks a stance foot that does not touch reaches down at this speed [m/s]
+        until it does (``execute_plan(reach_down_mps=...)``); 0 = off.
     """
 
     def __init__(self, robot: Any, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
@@ -124,7 +127,7 @@ class GaitWalker:
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
                  leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
                  odometry_scale: float = 1.0, rough_step_m: float = 0.3, unseen_fill_radius_m: float = 0.6,
-                 execution: dict[str, Any] | None = None,
+                 reach_down_mps: float = 0.02, execution: dict[str, Any] | None = None,
                  plan_overrides: dict[str, dict[str, Any]] | None = None) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
             raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
@@ -147,6 +150,7 @@ class GaitWalker:
         self.odometry_scale = float(odometry_scale)
         self.rough_step_m = float(rough_step_m)
         self.unseen_fill_radius_m = float(unseen_fill_radius_m)
+        self.reach_down_mps = float(reach_down_mps)
         self.execution = dict(execution or {})
         self.plan_overrides = {k: dict(v) for k, v in (plan_overrides or {}).items()}
         self.min_turn_rad = math.radians(min_turn_deg)
@@ -170,6 +174,9 @@ class GaitWalker:
         pts = path.sample(24)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         pts = pts[s <= distance_m + 0.5]  # look past the walk: do not step onto a ramp in the crawl
+        # and under the feet: at a ramp's crest the path ahead is flat, the rear feet still stand
+        # on the incline (a crawl plan from there, on flat ground, tipped the robot over backwards)
+        pts = np.vstack([pts, np.asarray(self.profile.stance_feet, float)[:, :2]])
         cells = hm.xy_to_cell(pts)
         ok = hm.in_bounds(cells)
         z = np.asarray(hm["elevation"])[cells[ok, 0], cells[ok, 1]]
@@ -192,7 +199,10 @@ class GaitWalker:
             return bool(reason["why"])
 
         level = self.leveling == "always" or (self.leveling == "rough" and gait == "rough")
-        res = execute_plan(self.robot, plan, self.profile, on_tick=on_tick, leveling=level, **self.execution)
+        kw = dict(self.execution)
+        if gait == "rough" and self.reach_down_mps > 0:
+            kw.setdefault("reach_down_mps", self.reach_down_mps)
+        res = execute_plan(self.robot, plan, self.profile, on_tick=on_tick, leveling=level, **kw)
         self.timeline_t.append(np.asarray(res.t))
         self.timeline_contacts.append(np.asarray(res.contacts))
         why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
