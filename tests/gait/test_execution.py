@@ -189,3 +189,63 @@ def test_time_warp_measures_the_lag_along_the_motion_when_walking_backwards():
             assert np.median(lag) < 0  # ahead of the plan
     assert ticks["crawl"] < 1.05
     assert ticks["trot"] > 1.2
+
+
+class _TouchRobot:
+    """Kinematic stand-in: the body is held still; a foot touches where it reaches its ground height."""
+
+    def __init__(self, profile, ground_z):
+        from types import SimpleNamespace
+
+        from quadnav.gait.kinematics import leg_ik
+
+        self.profile = profile
+        self.ground_z = np.asarray(ground_z, float)
+        self.q = leg_ik(profile, profile.stance_feet)
+        self.t = 0.0
+        self.imu = SimpleNamespace(read=lambda: SimpleNamespace(roll=0.0, pitch=0.0, yaw=0.0, yaw_rate=0.0))
+
+    def positions(self):
+        return self.q.copy()
+
+    def command(self, targets):
+        self.q = np.array(getattr(targets, "angles", targets), float).reshape(4, 3)
+
+    def foot_contacts(self, threshold_n=1.0):
+        from quadnav.gait.kinematics import leg_fk
+
+        return leg_fk(self.profile, self.q)[:, 2] <= self.ground_z + 1e-4
+
+    def now(self):
+        return self.t
+
+    def sleep(self, dt):
+        self.t += dt
+
+
+def test_a_stance_foot_that_does_not_touch_reaches_down_until_it_does():
+    from quadnav.gait.execution import stand_still_plan
+    from quadnav.gait.kinematics import leg_fk
+    from quadnav.robots import load_robot
+
+    profile = load_robot("spotmicro")
+    z0 = float(profile.stance_feet[0, 2])
+    ground = np.full(4, z0)
+    ground[0] = z0 - 0.01  # 1 cm lower under FR than the plan has it
+    plan = stand_still_plan(profile, 1.5)
+    r = _TouchRobot(profile, ground)
+    res = execute_plan(r, plan, profile, feedback=False, leveling=False, reach_down_mps=0.05, ramp_in_s=0.0)
+    z = leg_fk(profile, res.q_cmd[-1])[:, 2]
+    assert z[0] == pytest.approx(z0 - 0.01, abs=2e-3)  # went down until it touched
+    np.testing.assert_allclose(z[1:], z0, atol=1e-6)  # the others stayed
+    assert r.foot_contacts().all()
+    # bounded: ground 5 cm lower is reached for at most reach_down_max_m
+    ground[0] = z0 - 0.05
+    res = execute_plan(_TouchRobot(profile, ground), plan, profile, feedback=False, leveling=False,
+                       reach_down_mps=0.05, reach_down_max_m=0.02, ramp_in_s=0.0)
+    assert leg_fk(profile, res.q_cmd[-1])[0, 2] == pytest.approx(z0 - 0.02, abs=1e-3)
+    # off (the default): the foot stays where the plan put it, in the air
+    res = execute_plan(_TouchRobot(profile, ground), plan, profile, feedback=False, leveling=False, ramp_in_s=0.0)
+    assert leg_fk(profile, res.q_cmd[-1])[0, 2] == pytest.approx(z0, abs=1e-6)
+    with pytest.raises(InvalidInput, match="reach_down"):
+        execute_plan(r, plan, profile, reach_down_mps=-1.0)

@@ -84,3 +84,35 @@ def test_foothold_on_unknown_terrain():
     ter = as_terrain(lambda xy: np.full(len(xy), np.nan))
     with pytest.raises(Unreachable):
         choose_foothold(ter, np.array([0.0, 0.0]), fallback="desired")
+
+
+def _blind(e, xs, r=0.45):
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    e = e.astype(np.float32)
+    e[np.hypot(X, Y) < r] = np.nan
+    return e
+
+
+def test_fill_unseen_carries_a_ramp_into_the_blind_zone_and_keeps_box_tops_out():
+    from quadnav.gait.terrain import fill_unseen
+
+    n, res = 50, 0.05
+    origin = (-n * res / 2, -n * res / 2)
+    xs = origin[0] + (np.arange(n) + 0.5) * res
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    t = np.tan(np.radians(15.0))
+    plane = 0.1 + t * X
+    hm = HeightMap({"elevation": _blind(plane, xs)}, res, origin)
+    feet = np.array([[x, y, 0.1 + t * x] for x in (0.095, -0.095) for y in (0.095, -0.095)])
+    assert np.isnan(as_terrain(hm).height(np.array([[-0.1, 0.1]]))[0])  # unseen: no foothold height
+    out = fill_unseen(hm, feet, radius_m=0.6)
+    near = np.hypot(X, Y) < 0.45
+    assert out.meta["filled_cells"] == near.sum()
+    np.testing.assert_allclose(np.asarray(out["elevation"])[near], plane[near], atol=0.005)
+    # a box's top (not walkable) next to the blind zone is not spread into it; the floor and the feet are
+    box = (X > 0.4) & (X < 0.8) & (np.abs(Y) < 0.3)
+    e = np.where(box, 0.2, 0.0)
+    hm = HeightMap({"elevation": _blind(e, xs), "walkable": ~box}, res, origin)
+    out = fill_unseen(hm, np.c_[feet[:, :2], np.zeros(4)], radius_m=0.6)
+    assert np.nanmax(np.abs(np.asarray(out["elevation"])[near])) < 1e-6
+    assert fill_unseen(out, None) is out  # nothing left to fill

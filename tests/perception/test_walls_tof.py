@@ -118,3 +118,61 @@ def test_shadow_edges_are_not_walls():
     assert out["walls"][3, 4:6].all()  # the face is a wall
     assert not out["walls"][4:].any()  # the shadow's edges are not
     assert not out["walkable"][4:, 4:6].any() and out["unknown"][4:, 4:6].all()
+
+
+# --- near readings the ground explains (a ramp met nearer than the camera's minimum range) -------
+
+def _ramp(slope_deg=15.0, foot_x=0.1, blind_r=0.4, n=60, res=0.05, step=False):
+    """Elevation above the floor: a ramp up from ``foot_x`` (or a 9 cm step there), unseen within ``blind_r``."""
+    origin = (-n * res / 2, -n * res / 2)
+    xs = origin[0] + (np.arange(n) + 0.5) * res
+    X, _ = np.meshgrid(xs, xs, indexing="ij")
+    e = np.where(X > foot_x, 0.09, 0.0) if step else np.maximum(0.0, X - foot_x) * math.tan(math.radians(slope_deg))
+    e = e.astype(np.float32)
+    unknown = np.hypot(*np.meshgrid(xs, xs, indexing="ij")) < blind_r
+    e[unknown] = np.nan
+    return HeightMap({"elevation": e, "unknown": unknown, "walkable": ~unknown}, res, origin)
+
+
+FLOOR_Z = -0.2  # the floor 0.2 m below the body origin
+T_DOWN = make_transform(np.array([[math.cos(math.radians(20)), 0, math.sin(math.radians(20))], [0, 1, 0],
+                                  [-math.sin(math.radians(20)), 0, math.cos(math.radians(20))]]), (0.15, 0.0, 0.05))
+
+
+def _true_ramp_range(slope_deg=15.0, foot_x=0.1):
+    """Nearest return of a dense 25 deg cone on the (infinite) ramp plane, independently of fuse_tof."""
+    t = math.tan(math.radians(slope_deg))
+    p0 = T_DOWN[:3, 3] - (0, 0, FLOOR_Z)
+    best = np.inf
+    for a in np.linspace(0, math.radians(12.5), 26):
+        for phi in np.linspace(0, 2 * math.pi, 72, endpoint=False):
+            v = T_DOWN[:3, :3] @ np.array([math.cos(a), math.sin(a) * math.cos(phi), math.sin(a) * math.sin(phi)])
+            den = v[2] - t * v[0]  # ray meets z = t (x - foot_x)
+            s = (t * (p0[0] - foot_x) - p0[2]) / den
+            if s > 0:
+                best = min(best, s)
+    return best
+
+
+def test_a_near_reading_on_a_planar_ramp_is_ground_not_an_obstacle():
+    r = _true_ramp_range()
+    assert r < 0.35  # nearer than the camera sees: the case the rule is for
+    hm = _ramp()
+    for reading in (r, r + 0.03, r - 0.01):  # the ground's range, farther (noise), a little nearer
+        out = fuse_tof(hm, RangeReading(reading, "ok"), T_body_tof=T_DOWN, floor_z_m=FLOOR_Z)
+        assert not out["tof_obstacle"].any() and not out.meta["tof"][-1]["used"]
+        assert out.meta["tof"][-1]["ground_range_m"] == pytest.approx(r, abs=0.015)
+    # without the floor height every near reading is an obstacle (the behaviour before)
+    assert fuse_tof(hm, RangeReading(r, "ok"), T_body_tof=T_DOWN)["tof_obstacle"].any()
+
+
+def test_near_readings_the_ground_does_not_explain_stay_obstacles():
+    r = _true_ramp_range()
+    # something standing on the ramp, 8 cm nearer than the ground would read
+    assert fuse_tof(_ramp(), RangeReading(r - 0.08, "ok"), T_body_tof=T_DOWN, floor_z_m=FLOOR_Z)["tof_obstacle"].any()
+    # round a riser the floor and the tread fit no plane: the same reading stays an obstacle
+    out = fuse_tof(_ramp(step=True, foot_x=0.45), RangeReading(r, "ok"), T_body_tof=T_DOWN, floor_z_m=FLOOR_Z)
+    assert out["tof_obstacle"].any() and "ground_range_m" not in out.meta["tof"][-1]
+    # no seen ground round the hit
+    blind = _ramp(blind_r=2.0)
+    assert fuse_tof(blind, RangeReading(r, "ok"), T_body_tof=T_DOWN, floor_z_m=FLOOR_Z)["tof_obstacle"].any()

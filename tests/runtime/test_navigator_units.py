@@ -179,6 +179,49 @@ def test_blind_zone_walls_close_a_low_box_top_next_to_the_blind_zone():
     assert blind_zone_walls(hm, radius_m=0.2, max_step_m=0.095) is hm
 
 
+def test_blind_zone_walls_spare_a_ramp_that_runs_on_into_the_blind_zone():
+    from quadnav.runtime.navigator import blind_zone_walls
+
+    n = 40
+    xs = -1.0 + (np.arange(n) + 0.5) * 0.05
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    unknown = np.hypot(X, Y) < 0.5
+    t = math.tan(math.radians(15.0))
+    walls = np.zeros((n, n), bool)
+
+    def ramp(base):
+        e = np.where(unknown, np.nan, base + np.maximum(0.0, X + 0.1) * t).astype(np.float32)
+        return HeightMap({"elevation": e, "walls": walls, "walkable": ~unknown, "unknown": unknown}, 0.05,
+                         (-1.0, -1.0))
+
+    # On the floor at the ramp's foot: the incline beyond the blind zone is 10-16 cm up, no wall.
+    hm = ramp(0.0)
+    assert np.nanmax(np.where(np.abs(Y) < 0.2, np.asarray(hm["elevation"]), np.nan)[X < 0.7]) > 0.095
+    assert blind_zone_walls(hm, radius_m=0.5, max_step_m=0.095) is hm
+    # Half way up (the map's floor the floor below): the ramp's plane comes down to the robot's ground.
+    up = ramp(0.13)
+    assert blind_zone_walls(up, radius_m=0.5, max_step_m=0.095, ground_m=0.13 + 0.1 * t) is up
+    assert blind_zone_walls(up, radius_m=0.5, max_step_m=0.095).meta["blind_zone_walls"] > 0  # ground at 0: walls
+
+
+def test_blind_zone_walls_leave_cells_a_recent_scan_saw_out_of_the_blind_zone():
+    from quadnav.runtime.navigator import blind_zone_walls
+
+    n = 40
+    xs = -1.0 + (np.arange(n) + 0.5) * 0.05
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    unknown = np.hypot(X, Y) < 0.5
+    top = (X > 0.3) & (X < 0.7) & (np.abs(Y) < 0.2) & ~unknown
+    elev = np.where(unknown, np.nan, np.where(top, 0.18, 0.0)).astype(np.float32)
+    # the zone's cells in front of the top were seen walkable a scan ago (recalled, elevation unknown)
+    recalled = unknown & (X > 0.1)
+    hm = HeightMap({"elevation": elev, "walls": np.zeros((n, n), bool), "walkable": ~unknown | recalled,
+                    "unknown": unknown & ~recalled, "recalled": recalled}, 0.05, (-1.0, -1.0))
+    assert blind_zone_walls(hm, radius_m=0.5, max_step_m=0.095) is hm
+    fresh = hm.with_layers(recalled=np.zeros((n, n), bool))
+    assert blind_zone_walls(fresh, radius_m=0.5, max_step_m=0.095).meta["blind_zone_walls"] > 0
+
+
 class _BackingWalker(_Walker):
     """Records back-ups and moves by exactly what it is asked."""
 

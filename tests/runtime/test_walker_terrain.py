@@ -1,0 +1,66 @@
+"""The walker's gait terrain: the unseen ground round the robot from its measured feet."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from quadnav.gait.kinematics import leg_ik
+from quadnav.robots import load_robot
+from quadnav.runtime.walker import GaitWalker
+from quadnav.types import BezierPath, HeightMap
+
+PROFILE = load_robot("spotmicro")
+
+
+class _Standing:
+    """The stance joint angles and an IMU pitch: all _gait_terrain reads of the robot."""
+
+    def __init__(self, pitch):
+        self.q = leg_ik(PROFILE, PROFILE.stance_feet)
+        self.imu = SimpleNamespace(read=lambda: SimpleNamespace(roll=0.0, pitch=pitch, yaw=0.0))
+
+    def positions(self):
+        return self.q.copy()
+
+
+def _unseen_map(n=40, res=0.05, floor_z=-0.182):
+    origin = (-n * res / 2, -n * res / 2)
+    e = np.full((n, n), np.nan, np.float32)
+    e[:3] = 0.0  # some floor seen far behind
+    return HeightMap({"elevation": e}, res, origin, meta={"floor_z_m": floor_z})
+
+
+def test_gait_terrain_puts_the_unseen_ground_where_the_tilted_feet_stand():
+    pitch = math.radians(-15.0)  # nose up, as on the ramp of slope.toml
+    w = GaitWalker(_Standing(pitch), PROFILE)
+    hm = _unseen_map()
+    ground = w._gait_terrain(hm)
+    assert ground is not hm and ground.meta["filled_cells"] > 0
+    from quadnav.gait.terrain import as_terrain
+
+    ter = as_terrain(ground)
+    front = ter.height(PROFILE.stance_feet[:2, :2]).mean()
+    rear = ter.height(PROFILE.stance_feet[2:, :2]).mean()
+    dx = PROFILE.stance_feet[0, 0] - PROFILE.stance_feet[2, 0]
+    # the body pitched nose-up by 15 deg: the front feet stand higher, by about dx tan(15 deg)
+    assert front - rear == pytest.approx(dx * math.tan(-pitch), abs=0.01)
+    # off: the map stays unseen there
+    assert GaitWalker(_Standing(pitch), PROFILE, unseen_fill_radius_m=0.0)._gait_terrain(hm) is hm
+
+
+def test_gait_choice_looks_at_the_ground_under_the_stance_feet():
+    # A crest at x = 0: the path ahead is flat, the rear feet stand on a 45 deg incline behind it.
+    n, res = 60, 0.05
+    origin = (-n * res / 2, -n * res / 2)
+    xs = origin[0] + (np.arange(n) + 0.5) * res
+    e = np.repeat((0.3 + np.minimum(xs, 0.0) * math.tan(math.radians(45)))[:, None], n, axis=1).astype(np.float32)
+    hm = HeightMap({"elevation": e}, res, origin)
+    w = GaitWalker(None, PROFILE, gait="auto")
+    path = BezierPath(np.array([[[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]]))
+    assert w._choose_gait(path, hm, 0.3) == "rough"
+    flat = hm.with_layers(elevation=np.full((n, n), 0.3, np.float32))
+    assert w._choose_gait(path, flat, 0.3) == "crawl"
