@@ -35,8 +35,8 @@ def test_after_an_aim_turn_the_gait_is_chosen_on_the_path_in_the_maps_frame(monk
     def turn(angle, *, stop_check, heightmap=None):
         return WalkResult(np.array([0.0, 0.0, angle]), 0.0)
 
-    def choose(p, m, d):
-        seen["gait"] = GaitWalker._choose_gait(w, p, m, d)
+    def choose(p, m, d, **kw):
+        seen["gait"] = GaitWalker._choose_gait(w, p, m, d, **kw)
         raise _Chosen
 
     monkeypatch.setattr(w, "turn", turn)

@@ -64,3 +64,43 @@ def test_gait_choice_looks_at_the_ground_under_the_stance_feet():
     assert w._choose_gait(path, hm, 0.3) == "rough"
     flat = hm.with_layers(elevation=np.full((n, n), 0.3, np.float32))
     assert w._choose_gait(path, flat, 0.3) == "crawl"
+
+
+def test_a_tilted_body_walks_with_the_rough_gait_even_where_the_map_looks_flat():
+    n, res = 60, 0.05
+    hm = HeightMap({"elevation": np.full((n, n), 0.3, np.float32)}, res, (-n * res / 2, -n * res / 2))
+    w = GaitWalker(None, PROFILE, gait="auto")
+    path = BezierPath(np.array([[[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]]))
+    assert w._choose_gait(path, hm, 0.3, tilt_rad=math.radians(11.0)) == "rough"  # at the crest of a ramp
+    assert w._choose_gait(path, hm, 0.3, tilt_rad=math.radians(2.0)) == "crawl"
+    assert GaitWalker(_Standing(math.radians(-11.0)), PROFILE)._tilt_rad() == pytest.approx(math.radians(11.0))
+
+
+def test_a_turn_on_uneven_ground_falls_back_to_the_nominal_stance_on_the_terrain_not_to_a_flat_turn(monkeypatch):
+    import quadnav.runtime.walker as walker_mod
+    from quadnav.errors import Unreachable
+
+    calls = []
+
+    def plan_spot_turn(angle, profile, *, gait, **kw):
+        calls.append((gait, "terrain" in kw, "initial_state" in kw))
+        if "initial_state" in kw:
+            raise Unreachable("the measured posture cannot be planned")
+        return SimpleNamespace(gait=gait)
+
+    monkeypatch.setattr(walker_mod, "plan_spot_turn", plan_spot_turn)
+    w = GaitWalker(_Standing(math.radians(-15.0)), PROFILE)
+    ran = {}
+
+    def run(plan, stop_check, gait):
+        ran["gait"] = gait
+        raise _Ran
+
+    monkeypatch.setattr(w, "_run", run)
+    with pytest.raises(_Ran):
+        w.turn(0.5, stop_check=lambda: "", heightmap=_unseen_map())
+    assert calls == [("rough", True, True), ("rough", True, False)] and ran["gait"] == "rough"
+
+
+class _Ran(Exception):
+    pass

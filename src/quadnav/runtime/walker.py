@@ -74,7 +74,8 @@ class GaitWalker:
     profile : RobotProfile
     gait : {"crawl", "trot", "rough", "auto"}
         ``auto`` walks with ``crawl`` on flat paths and ``rough`` where the height map under the
-        path changes by more than ``rough_threshold_m``.
+        path changes by more than ``rough_threshold_m``, or where the IMU shows the body tilted
+        by more than ``rough_tilt_deg`` (it stands on a slope or a stair).
     speed_mps : float, optional
         Gait speed (default: the gait's preset).
     turn_in_place_deg : float
@@ -123,7 +124,7 @@ class GaitWalker:
 
     def __init__(self, robot: Any, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
                  turn_in_place_deg: float = 15.0, max_heading_change_deg: float = 50.0,
-                 min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03,
+                 min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03, rough_tilt_deg: float = 5.0,
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
                  leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
                  odometry_scale: float = 1.0, rough_step_m: float = 0.3, unseen_fill_radius_m: float = 0.6,
@@ -139,6 +140,7 @@ class GaitWalker:
         self.max_heading_change_rad = math.radians(max_heading_change_deg)
         self.min_turn_radius_m = float(min_turn_radius_m)
         self.rough_threshold_m = rough_threshold_m
+        self.rough_tilt_rad = math.radians(rough_tilt_deg)
         self.tick_hook = tick_hook
         self.check_every = max(1, int(check_every))
         if leveling not in ("always", "rough", "never"):
@@ -151,6 +153,7 @@ class GaitWalker:
         self.rough_step_m = float(rough_step_m)
         self.unseen_fill_radius_m = float(unseen_fill_radius_m)
         self.reach_down_mps = float(reach_down_mps)
+        self._terrain_tilt_rad: float | None = None  # IMU tilt read by the last _gait_terrain [rad]
         self.execution = dict(execution or {})
         self.plan_overrides = {k: dict(v) for k, v in (plan_overrides or {}).items()}
         self.min_turn_rad = math.radians(min_turn_deg)
@@ -166,9 +169,15 @@ class GaitWalker:
         return kw
 
     # -------------------------------------------------------------------------------------------
-    def _choose_gait(self, path: BezierPath, hm: HeightMap | None, distance_m: float) -> str:
+    def _choose_gait(self, path: BezierPath, hm: HeightMap | None, distance_m: float,
+                     tilt_rad: float | None = None) -> str:
+        """The gait for walking ``distance_m`` of ``path`` on ``hm``; ``tilt_rad``: body tilt (default: the IMU's)."""
         if self.gait != "auto":
             return self.gait
+        if (self._tilt_rad() if tilt_rad is None else tilt_rad) > self.rough_tilt_rad:
+            # Standing tilted: a flat-ground plan levels the body at once (at a ramp's crest, with
+            # the rear feet still on the incline, it tipped the robot over backwards).
+            return "rough"
         if hm is None or "elevation" not in hm:
             return "crawl"
         pts = path.sample(24)
@@ -304,6 +313,14 @@ class GaitWalker:
         """
         return _ground_varies(hm, radius_m=radius_m, threshold_m=self.rough_threshold_m, walkable_only=walkable_only)
 
+    def _tilt_rad(self) -> float:
+        """Body tilt from the IMU [rad] (0 without a robot to read)."""
+        imu = getattr(self.robot, "imu", None)
+        if imu is None:
+            return 0.0
+        r = imu.read()
+        return float(math.hypot(r.roll, r.pitch))
+
     def _gait_terrain(self, hm: HeightMap | None, yaw: float = 0.0) -> HeightMap | None:
         """``hm`` with its unseen cells round the robot filled for the gait (``unseen_fill_radius_m``).
 
@@ -311,6 +328,7 @@ class GaitWalker:
         the levelled body frame, the map's ``floor_z_m`` turns their height into the map's
         elevation; ``yaw`` [rad] is how far the body has turned since the map was made.
         """
+        self._terrain_tilt_rad = None
         if hm is None or "elevation" not in hm or self.unseen_fill_radius_m <= 0:
             return hm
         pts = None
@@ -318,6 +336,7 @@ class GaitWalker:
         if fz is not None and math.isfinite(fz):
             try:
                 imu = self.robot.imu.read()
+                self._terrain_tilt_rad = float(math.hypot(imu.roll, imu.pitch))  # the same reading decides the gait
                 R = pose_rotation(np.array([0.0, 0.0, 0.0, float(imu.roll), float(imu.pitch), float(yaw)]))
                 feet = leg_fk(self.profile, np.asarray(self.robot.positions(), float)) @ R.T
                 pts = feet - np.array([0.0, 0.0, float(self.profile.foot_radius_m) + float(fz)])
@@ -347,8 +366,18 @@ class GaitWalker:
         try:
             plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait, **kwargs)
         except QuadnavError:
-            gait = self.turn_gait
-            plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait)
+            plan = None
+            if "initial_state" in kwargs:
+                # As for walks: from the nominal stance on the terrain when the measured posture
+                # cannot be planned (a flat trot turn on a 15 deg incline tipped the robot over).
+                kwargs.pop("initial_state")
+                try:
+                    plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait, **kwargs)
+                except QuadnavError:
+                    plan = None
+            if plan is None:
+                gait = self.turn_gait
+                plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait)
         res, why, settle = self._run(plan, stop_check, gait)
         delta, dist, tilt = self._delta(res, settle)
         return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
@@ -405,7 +434,7 @@ class GaitWalker:
         # The gait is chosen on the terrain it would walk: with the blind zone's ground (from the
         # feet), a walk from the foot of a ramp onto it is rough even when the camera saw none of it.
         ground = self._gait_terrain(heightmap, yaw=total[2])
-        gait = self._choose_gait(path_in_map, ground, distance_m)
+        gait = self._choose_gait(path_in_map, ground, distance_m, tilt_rad=self._terrain_tilt_rad)
         self.gaits_used.append(gait)
         if gait == "rough":
             # Feet slip back on inclines; short rough moves re-plan from the measured posture
