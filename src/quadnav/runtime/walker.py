@@ -17,7 +17,8 @@ import numpy as np
 from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
-from quadnav.gait.terrain import as_terrain
+from quadnav.gait.kinematics import leg_fk, pose_rotation
+from quadnav.gait.terrain import as_terrain, fill_unseen
 from quadnav.runtime.navigator import WalkResult, _ground_varies, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -73,7 +74,8 @@ class GaitWalker:
     profile : RobotProfile
     gait : {"crawl", "trot", "rough", "auto"}
         ``auto`` walks with ``crawl`` on flat paths and ``rough`` where the height map under the
-        path changes by more than ``rough_threshold_m``.
+        path changes by more than ``rough_threshold_m``, or where the IMU shows the body tilted
+        by more than ``rough_tilt_deg`` (it stands on a slope or a stair).
     speed_mps : float, optional
         Gait speed (default: the gait's preset).
     turn_in_place_deg : float
@@ -108,15 +110,25 @@ class GaitWalker:
         When to run the IMU self-levelling loop: ``rough`` only with the rough-terrain gait
         (slopes, stairs). On flat ground its integrator fought the steering feedback across
         chained plans and tipped the robot in simulation, so it stays off there by default.
+    unseen_fill_radius_m : float
+        The terrain of rough walks and turns gets heights for the map's unseen cells within
+        this radius of the robot [m] (its own footprint and the camera's blind zone), from the
+        ground under the measured feet and the seen ground round them
+        (:func:`~quadnav.gait.terrain.fill_unseen`); 0 leaves them unknown (every rear foothold
+        was then unplannable and the rough walk fell back to a flat-ground plan, which tipped
+        the robot over at the foot of a ramp).
+    reach_down_mps : float
+        In rough walks a stance foot that does not touch reaches down at this speed [m/s]
+        until it does (``execute_plan(reach_down_mps=...)``); 0 = off.
     """
 
     def __init__(self, robot: Any, profile: Any, *, gait: str = "crawl", speed_mps: float | None = None,
                  turn_in_place_deg: float = 15.0, max_heading_change_deg: float = 50.0,
-                 min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03,
+                 min_turn_radius_m: float = 0.25, rough_threshold_m: float = 0.03, rough_tilt_deg: float = 5.0,
                  tick_hook: Callable[[Any], None] | None = None, check_every: int = 5,
                  leveling: str = "rough", turn_gait: str = "trot", min_turn_deg: float = 6.0,
-                 odometry_scale: float = 1.0, rough_step_m: float = 0.3,
-                 execution: dict[str, Any] | None = None,
+                 odometry_scale: float = 1.0, rough_step_m: float = 0.3, unseen_fill_radius_m: float = 0.6,
+                 reach_down_mps: float = 0.02, execution: dict[str, Any] | None = None,
                  plan_overrides: dict[str, dict[str, Any]] | None = None) -> None:
         if gait not in ("crawl", "trot", "rough", "auto"):
             raise InvalidInput(f"unknown gait {gait!r}; expected crawl, trot, rough or auto")
@@ -128,6 +140,7 @@ class GaitWalker:
         self.max_heading_change_rad = math.radians(max_heading_change_deg)
         self.min_turn_radius_m = float(min_turn_radius_m)
         self.rough_threshold_m = rough_threshold_m
+        self.rough_tilt_rad = math.radians(rough_tilt_deg)
         self.tick_hook = tick_hook
         self.check_every = max(1, int(check_every))
         if leveling not in ("always", "rough", "never"):
@@ -138,6 +151,9 @@ class GaitWalker:
             raise InvalidInput(f"odometry_scale must be in [0.2, 2], got {odometry_scale}")
         self.odometry_scale = float(odometry_scale)
         self.rough_step_m = float(rough_step_m)
+        self.unseen_fill_radius_m = float(unseen_fill_radius_m)
+        self.reach_down_mps = float(reach_down_mps)
+        self._terrain_tilt_rad: float | None = None  # IMU tilt read by the last _gait_terrain [rad]
         self.execution = dict(execution or {})
         self.plan_overrides = {k: dict(v) for k, v in (plan_overrides or {}).items()}
         self.min_turn_rad = math.radians(min_turn_deg)
@@ -153,14 +169,23 @@ class GaitWalker:
         return kw
 
     # -------------------------------------------------------------------------------------------
-    def _choose_gait(self, path: BezierPath, hm: HeightMap | None, distance_m: float) -> str:
+    def _choose_gait(self, path: BezierPath, hm: HeightMap | None, distance_m: float,
+                     tilt_rad: float | None = None) -> str:
+        """The gait for walking ``distance_m`` of ``path`` on ``hm``; ``tilt_rad``: body tilt (default: the IMU's)."""
         if self.gait != "auto":
             return self.gait
+        if (self._tilt_rad() if tilt_rad is None else tilt_rad) > self.rough_tilt_rad:
+            # Standing tilted: a flat-ground plan levels the body at once (at a ramp's crest, with
+            # the rear feet still on the incline, it tipped the robot over backwards).
+            return "rough"
         if hm is None or "elevation" not in hm:
             return "crawl"
         pts = path.sample(24)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         pts = pts[s <= distance_m + 0.5]  # look past the walk: do not step onto a ramp in the crawl
+        # and under the feet: at a ramp's crest the path ahead is flat, the rear feet still stand
+        # on the incline (a crawl plan from there, on flat ground, tipped the robot over backwards)
+        pts = np.vstack([pts, np.asarray(self.profile.stance_feet, float)[:, :2]])
         cells = hm.xy_to_cell(pts)
         ok = hm.in_bounds(cells)
         z = np.asarray(hm["elevation"])[cells[ok, 0], cells[ok, 1]]
@@ -183,7 +208,10 @@ class GaitWalker:
             return bool(reason["why"])
 
         level = self.leveling == "always" or (self.leveling == "rough" and gait == "rough")
-        res = execute_plan(self.robot, plan, self.profile, on_tick=on_tick, leveling=level, **self.execution)
+        kw = dict(self.execution)
+        if gait == "rough" and self.reach_down_mps > 0:
+            kw.setdefault("reach_down_mps", self.reach_down_mps)
+        res = execute_plan(self.robot, plan, self.profile, on_tick=on_tick, leveling=level, **kw)
         self.timeline_t.append(np.asarray(res.t))
         self.timeline_contacts.append(np.asarray(res.contacts))
         why = reason["why"] or ("" if res.completed else (res.abort_reason or "aborted"))
@@ -285,6 +313,37 @@ class GaitWalker:
         """
         return _ground_varies(hm, radius_m=radius_m, threshold_m=self.rough_threshold_m, walkable_only=walkable_only)
 
+    def _tilt_rad(self) -> float:
+        """Body tilt from the IMU [rad] (0 without a robot to read)."""
+        imu = getattr(self.robot, "imu", None)
+        if imu is None:
+            return 0.0
+        r = imu.read()
+        return float(math.hypot(r.roll, r.pitch))
+
+    def _gait_terrain(self, hm: HeightMap | None, yaw: float = 0.0) -> HeightMap | None:
+        """``hm`` with its unseen cells round the robot filled for the gait (``unseen_fill_radius_m``).
+
+        The ground points are the feet: measured joint angles and IMU roll/pitch give them in
+        the levelled body frame, the map's ``floor_z_m`` turns their height into the map's
+        elevation; ``yaw`` [rad] is how far the body has turned since the map was made.
+        """
+        self._terrain_tilt_rad = None
+        if hm is None or "elevation" not in hm or self.unseen_fill_radius_m <= 0:
+            return hm
+        pts = None
+        fz = hm.meta.get("floor_z_m")
+        if fz is not None and math.isfinite(fz):
+            try:
+                imu = self.robot.imu.read()
+                self._terrain_tilt_rad = float(math.hypot(imu.roll, imu.pitch))  # the same reading decides the gait
+                R = pose_rotation(np.array([0.0, 0.0, 0.0, float(imu.roll), float(imu.pitch), float(yaw)]))
+                feet = leg_fk(self.profile, np.asarray(self.robot.positions(), float)) @ R.T
+                pts = feet - np.array([0.0, 0.0, float(self.profile.foot_radius_m) + float(fz)])
+            except (QuadnavError, ValueError):
+                pts = None
+        return fill_unseen(hm, pts, radius_m=self.unseen_fill_radius_m)
+
     def turn(self, angle_rad: float, *, stop_check: Callable[[], str],
              heightmap: HeightMap | None = None) -> WalkResult:
         """Spot turn by ``angle_rad`` (positive = left); on uneven ground with the rough gait on the map."""
@@ -292,22 +351,33 @@ class GaitWalker:
             return WalkResult(np.zeros(3), 0.0)
         gait = self.turn_gait
         kwargs: dict[str, Any] = {}
-        if self._uneven_here(heightmap):
+        ground = self._gait_terrain(heightmap)  # with the ground under the feet: the camera never sees it
+        if self._uneven_here(ground):
             # On a slope or a stair a flat trot turn tips the robot: turn slowly on the terrain,
             # from the measured posture.
             gait = "rough"
             imu = self.robot.imu.read()
-            kwargs["terrain"] = heightmap
+            kwargs["terrain"] = ground
             try:
                 kwargs["initial_state"] = GaitState.measured(self.profile, self.robot.positions(), imu.roll,
-                                                             imu.pitch, terrain=heightmap)
+                                                             imu.pitch, terrain=ground)
             except QuadnavError:
                 pass
         try:
             plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait, **kwargs)
         except QuadnavError:
-            gait = self.turn_gait
-            plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait)
+            plan = None
+            if "initial_state" in kwargs:
+                # As for walks: from the nominal stance on the terrain when the measured posture
+                # cannot be planned (a flat trot turn on a 15 deg incline tipped the robot over).
+                kwargs.pop("initial_state")
+                try:
+                    plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait, **kwargs)
+                except QuadnavError:
+                    plan = None
+            if plan is None:
+                gait = self.turn_gait
+                plan = plan_spot_turn(float(angle_rad), self.profile, gait=gait)
         res, why, settle = self._run(plan, stop_check, gait)
         delta, dist, tilt = self._delta(res, settle)
         return WalkResult(delta, dist, why, tilt, {"gait": "turn"})
@@ -361,7 +431,10 @@ class GaitWalker:
         if distance_m < 0.03:
             return WalkResult(total, dist_total, "", tilt_max, {"gait": "turn"})
         # After a spot turn ``path`` is in the turned frame; the map is still in the scan's frame.
-        gait = self._choose_gait(path_in_map, heightmap, distance_m)
+        # The gait is chosen on the terrain it would walk: with the blind zone's ground (from the
+        # feet), a walk from the foot of a ramp onto it is rough even when the camera saw none of it.
+        ground = self._gait_terrain(heightmap, yaw=total[2])
+        gait = self._choose_gait(path_in_map, ground, distance_m, tilt_rad=self._terrain_tilt_rad)
         self.gaits_used.append(gait)
         if gait == "rough":
             # Feet slip back on inclines; short rough moves re-plan from the measured posture
@@ -370,7 +443,7 @@ class GaitWalker:
         terrain = None
         if gait == "rough" and heightmap is not None:
             # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
-            terrain = _rotated_terrain(heightmap, total[2]) if abs(total[2]) > 1e-6 else heightmap
+            terrain = _rotated_terrain(ground, total[2]) if abs(total[2]) > 1e-6 else ground
         try:
             plan = self._plan_from(path, gait, self._measured_start(terrain=terrain), terrain=terrain,
                                    stop_distance_m=min(distance_m, path.length_m), end_stance=True)
