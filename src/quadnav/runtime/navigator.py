@@ -176,8 +176,9 @@ def _wedged(status: PlanStatus, rec: CycleRecord) -> bool:
 
 # Route stretches given up on (Navigator._try_another_way): how wide a band, and how dear a metre
 # of it is next to the 1-1.25 of seen and unseen ground (any detour within route_max_detour_m wins).
-# Routes through two different gaps pass at least twice the route's half width (0.35 m) apart, so
-# a band this wide covers every way through the gap tried and none through the next.
+# Routes through two different gaps pass at least twice the route's half width (2 x 0.227 m) apart
+# (an obstacle lies between them), so a band this wide covers the ways through the gap tried and
+# none through the next.
 _TRIED_RADIUS_M = 0.3
 _TRIED_COST = 20.0
 
