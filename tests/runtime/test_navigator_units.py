@@ -157,16 +157,21 @@ def test_heading_follows_the_imu_through_rotations_the_walker_misses(source):
         assert nav.pose[2] == pytest.approx(0.5 + math.pi - 0.2 - 2 * math.pi, abs=1e-6)
 
 
-def test_blind_zone_walls_close_a_low_box_top_next_to_the_blind_zone():
-    from quadnav.runtime.navigator import blind_zone_walls
-
-    # A 0.18 m box top seen 0.45-0.7 m ahead whose near face lies in the unseen blind zone (0.5 m).
-    n = 40
+def _box_top_by_the_blind_zone(n=40):
+    """A 0.18 m box top seen 0.45-0.7 m ahead whose near face lies in the unseen blind zone (0.5 m)."""
     xs = -1.0 + (np.arange(n) + 0.5) * 0.05
     X, Y = np.meshgrid(xs, xs, indexing="ij")
     unknown = np.hypot(X, Y) < 0.5
     top = (X > 0.3) & (X < 0.7) & (np.abs(Y) < 0.2) & ~unknown
     elev = np.where(unknown, np.nan, np.where(top, 0.18, 0.0)).astype(np.float32)
+    return X, unknown, top, elev
+
+
+def test_blind_zone_walls_close_a_low_box_top_next_to_the_blind_zone():
+    from quadnav.runtime.navigator import blind_zone_walls
+
+    n = 40
+    _, unknown, top, elev = _box_top_by_the_blind_zone(n)
     walls = np.zeros((n, n), bool)
     hm = HeightMap({"elevation": elev, "walls": walls, "walkable": ~unknown, "unknown": unknown}, 0.05, (-1.0, -1.0))
     out = blind_zone_walls(hm, radius_m=0.5, max_step_m=0.095)
@@ -208,11 +213,7 @@ def test_blind_zone_walls_leave_cells_a_recent_scan_saw_out_of_the_blind_zone():
     from quadnav.runtime.navigator import blind_zone_walls
 
     n = 40
-    xs = -1.0 + (np.arange(n) + 0.5) * 0.05
-    X, Y = np.meshgrid(xs, xs, indexing="ij")
-    unknown = np.hypot(X, Y) < 0.5
-    top = (X > 0.3) & (X < 0.7) & (np.abs(Y) < 0.2) & ~unknown
-    elev = np.where(unknown, np.nan, np.where(top, 0.18, 0.0)).astype(np.float32)
+    X, unknown, top, elev = _box_top_by_the_blind_zone(n)
     # the zone's cells in front of the top were seen walkable a scan ago (recalled, elevation unknown)
     recalled = unknown & (X > 0.1)
     hm = HeightMap({"elevation": elev, "walls": np.zeros((n, n), bool), "walkable": ~unknown | recalled,
