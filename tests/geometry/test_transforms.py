@@ -33,3 +33,15 @@ def test_camera_mount_looks_forward_and_down():
     assert left[1] > 0.9 * np.cos(np.deg2rad(30))
     with pytest.raises(InvalidInput, match="outside"):
         m.T_body_camera(np.deg2rad(85))
+
+
+def test_fit_plane_recovers_a_known_plane_and_its_residual():
+    from quadnav.geometry import fit_plane
+
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(-1, 1, 50), rng.uniform(-1, 1, 50)
+    coef, rms = fit_plane(x, y, 0.2 * x - 0.1 * y + 0.05)
+    np.testing.assert_allclose(coef, [0.2, -0.1, 0.05], atol=1e-12)
+    assert rms < 1e-12
+    _, rms = fit_plane(x, y, np.where(x > 0, 0.09, 0.0))  # a step is no plane
+    assert rms > 0.02

@@ -3,6 +3,7 @@
 from quadnav.geometry.transforms import (
     CameraMount,
     apply_transform,
+    fit_plane,
     invert_transform,
     make_transform,
     matrix_to_rpy,
@@ -16,6 +17,7 @@ from quadnav.geometry.transforms import (
 __all__ = [
     "CameraMount",
     "apply_transform",
+    "fit_plane",
     "invert_transform",
     "make_transform",
     "rot_x",

@@ -117,3 +117,19 @@ class CameraMount:
         """Pose of the camera *optical* frame (x right, y down, z forward) in the body frame."""
         T_pan_cam = make_transform(rot_y(self.pitch_rad) @ R_BODY_OPTICAL, self.camera_offset_xyz)
         return self.T_body_pan(pan_rad) @ T_pan_cam
+
+
+def fit_plane(x, y, z) -> tuple[np.ndarray, float]:
+    """Least-squares plane ``z = a x + b y + c`` through points (1-D arrays of one length, [m]).
+
+    Returns
+    -------
+    coef : ndarray, shape (3,)
+        (a, b, c): the slopes along x and y and the height [m] at x = y = 0.
+    rms : float
+        Root-mean-square residual [m].
+    """
+    x, y, z = (np.asarray(v, dtype=np.float64) for v in (x, y, z))
+    A = np.column_stack([x, y, np.ones(x.size)])
+    coef, *_ = np.linalg.lstsq(A, z, rcond=None)
+    return coef, float(np.sqrt(np.mean((z - A @ coef) ** 2)))

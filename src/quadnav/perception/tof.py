@@ -24,6 +24,7 @@ import numpy as np
 
 from quadnav.drivers.base import RangeReading
 from quadnav.errors import InvalidInput
+from quadnav.geometry import fit_plane
 from quadnav.perception.walls import walls_map
 from quadnav.types import HeightMap
 
@@ -137,9 +138,8 @@ def ground_range_m(hm: HeightMap, range_m: float, *, T_body_tof: np.ndarray, flo
     if ok.sum() < GROUND_MIN_CELLS:
         return float("nan")
     ii, jj = np.nonzero(ok)
-    A = np.column_stack([xs[ii], ys[jj], np.ones(ii.size)])
-    coef, *_ = np.linalg.lstsq(A, e[ok], rcond=None)
-    if float(np.sqrt(np.mean((e[ok] - A @ coef) ** 2))) > GROUND_MAX_RMS_M:
+    coef, rms = fit_plane(xs[ii], ys[jj], e[ii, jj])
+    if rms > GROUND_MAX_RMS_M:
         return float("nan")
     # plane z = a x + b y + c; ray p0 + s v meets it at s = (a p0x + b p0y + c - p0z) / (vz - a vx - b vy)
     v = _cone_directions(fov_deg) @ T[:3, :3].T

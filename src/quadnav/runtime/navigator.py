@@ -43,7 +43,7 @@ from quadnav._jit import warmup
 from quadnav.config import Config
 from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading, RangeSensor
 from quadnav.errors import DeviceError, InvalidInput, QuadnavError
-from quadnav.geometry import make_transform, rot_y
+from quadnav.geometry import fit_plane, make_transform, rot_y
 from quadnav.runtime.odom_map import OdomMap, Route
 from quadnav.runtime.turn_room import (
     back_out_distance_m,
@@ -305,9 +305,7 @@ def _slope_down_to_robot(hm: HeightMap, cells: np.ndarray, unknown: np.ndarray, 
         if near.sum() < 6:
             continue
         ii, jj = np.nonzero(near)
-        A = np.column_stack([xs[ii], ys[jj], np.ones(ii.size)])
-        coef, *_ = np.linalg.lstsq(A, elev[ii, jj], rcond=None)
-        rms = float(np.sqrt(np.mean((elev[ii, jj] - A @ coef) ** 2)))
+        coef, rms = fit_plane(xs[ii], ys[jj], elev[ii, jj])
         out[i, j] = rms <= SLOPE_MAX_RMS_M and abs(float(coef[2]) - ground_m) <= max_step_m
     return out
 
