@@ -52,6 +52,49 @@ def _start_at_body(path: BezierPath) -> BezierPath:
     return BezierPath(cp, frame=path.frame)
 
 
+#: A walk's curve leaves the body within this angle [rad] of its heading (see :func:`_align_start`).
+START_TANGENT_MAX_RAD = math.radians(20.0)
+
+
+def _align_start(path: BezierPath, max_angle_rad: float = START_TANGENT_MAX_RAD) -> BezierPath:
+    """The curve re-shaped at its start so that it leaves the body along its heading (body +x).
+
+    ``plan_gait`` starts from the measured standing posture only when the curve's first tangent
+    is within 30 deg of the body; beyond that it plans from a nominal stance *facing the tangent*,
+    and the robot then walks the whole plan turned by the difference (random-469: a 34 deg start
+    left by moving the planner's cell-centre start to the body put the path 13 cm to the side,
+    into a box). Only the first segment's middle control point moves: first to keep the tangent
+    where that segment ends (the curve stays smooth), else onto the body's x axis.
+
+    Parameters
+    ----------
+    path : BezierPath
+        Body frame, starting at the body origin [m].
+    max_angle_rad : float
+        Largest start tangent [rad] left as it is.
+
+    Returns
+    -------
+    BezierPath
+        ``path`` itself when its start is within ``max_angle_rad``, else a copy with the first
+        segment's middle control point moved (both its end points unchanged).
+    """
+    cp = np.array(path.control_points)
+    p0, p1, p2 = cp[0]
+
+    def angle(c1: np.ndarray) -> float:
+        t = c1 - p0
+        return math.inf if np.hypot(*t) < 1e-9 else abs(math.atan2(t[1], t[0]))
+
+    chord = float(np.hypot(*(p2 - p0)))
+    if angle(p1) <= max_angle_rad or chord < 1e-6:
+        return path
+    end = p2 - p1 if np.hypot(*(p2 - p1)) > 1e-9 else p2 - p0
+    smooth = p2 - 0.5 * chord * end / np.hypot(*end)
+    cp[0, 1] = smooth if angle(smooth) <= max_angle_rad else p0 + (0.5 * chord, 0.0)
+    return BezierPath(cp, frame=path.frame)
+
+
 def _rotated_terrain(hm: HeightMap, angle: float) -> Callable[[np.ndarray], np.ndarray]:
     """Height lookup in a frame turned by ``angle`` from the map's frame."""
     lookup = as_terrain(hm)
@@ -426,6 +469,7 @@ class GaitWalker:
             if tr.stopped:
                 return WalkResult(total, tr.distance_m, tr.stopped, tilt_max, {"gait": "turn"})
             path = _rotate_path(path, total[2])
+        path = _align_start(path)
         # Never less than a few centimetres: a bend right at the start is taken slowly by the gait.
         distance_m = min(distance_m, max(self._smooth_length(path), min(0.15, path.length_m)))
         if distance_m < 0.03:

@@ -1,0 +1,68 @@
+"""A curve that leaves the robot sideways is walked where it lies, not turned by its start tangent.
+
+The planner starts at a cell centre up to 3.5 cm from the body; moving that start onto the body
+can leave a cusp whose first tangent points 30+ deg away from the heading although the curve
+itself runs straight ahead (random-469, seed 450). Ground truth is read by the test only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quadnav.runtime.walker import START_TANGENT_MAX_RAD, GaitWalker, _align_start, _start_at_body
+from quadnav.types import BezierPath
+
+#: The walked curve of random-469's cycle 12 (body frame [m]): ahead 0.2 m, then 45 deg left.
+CUSP = np.array([[0.03, 0.03], [0.03, 0.01], [0.03, 0.0], [0.03, 0.0], [0.03, -0.02], [0.13, -0.02],
+                 [0.13, -0.02], [0.23, -0.02], [0.48, 0.23], [0.48, 0.23], [0.73, 0.48], [0.73, 0.55],
+                 [0.73, 0.55], [0.73, 0.59], [0.73, 0.62]]).reshape(-1, 3, 2)
+
+
+def _start_angle(path: BezierPath) -> float:
+    t = path.control_points[0, 1] - path.control_points[0, 0]
+    return abs(math.atan2(t[1], t[0]))
+
+
+def test_align_start_keeps_the_curve_and_its_smoothness():
+    path = _start_at_body(BezierPath(CUSP))
+    assert _start_angle(path) > math.radians(30)  # the cusp the gait cannot start from
+    out = _align_start(path)
+    assert _start_angle(out) <= START_TANGENT_MAX_RAD
+    np.testing.assert_allclose(out.control_points[1:], path.control_points[1:])
+    np.testing.assert_allclose(out.control_points[0, [0, 2]], path.control_points[0, [0, 2]])
+    # the tangent where the first segment ends is kept: no kink at the join
+    d_old, d_new = path.derivative(0.999)[0], out.derivative(0.999)[0]
+    assert abs(math.atan2(d_old[1], d_old[0]) - math.atan2(d_new[1], d_new[0])) < math.radians(2)
+
+
+def test_align_start_leaves_a_good_start_alone_and_falls_back_to_the_axis():
+    good = BezierPath(np.array([[[0.0, 0.0], [0.2, 0.05], [0.4, 0.1]]]))
+    assert _align_start(good) is good
+    # ends heading backwards: keeping that end tangent would not fix the start; leave along +x
+    hook = BezierPath(np.array([[[0.0, 0.0], [0.0, -0.2], [0.3, -0.1]]]))
+    out = _align_start(hook)
+    assert _start_angle(out) == pytest.approx(0.0)
+
+
+def test_a_cusp_start_is_walked_along_the_curve():
+    from quadnav.sim.robot import SimRobot
+
+    robot = SimRobot(seed=0)
+    robot.stand()
+    walker = GaitWalker(robot, robot.profile, gait="crawl")
+    path = BezierPath(CUSP)
+    p0 = robot.true_base_pose()
+    res = walker.walk(path, distance_m=0.5, heightmap=None, stop_check=lambda: "")
+    p1 = robot.true_base_pose()
+    c, s = math.cos(p0[5]), math.sin(p0[5])
+    d = p1[:2] - p0[:2]
+    end = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+    pts = _start_at_body(path).sample(200)
+    off = float(np.min(np.hypot(*(pts - end).T)))
+    # Measured 0.3 cm (the walk stops before the bend); before the start was aligned the robot
+    # walked the plan turned by the cusp's 34 deg and ended 8.5 cm off the curve.
+    assert res.stopped == ""
+    assert off < 0.05, f"ended {off * 100:.1f} cm off the curve at {end}"
