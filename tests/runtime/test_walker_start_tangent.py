@@ -65,4 +65,5 @@ def test_a_cusp_start_is_walked_along_the_curve():
     # Measured 0.3 cm (the walk stops before the bend); before the start was aligned the robot
     # walked the plan turned by the cusp's 34 deg and ended 8.5 cm off the curve.
     assert res.stopped == ""
+    assert res.info["start"] == "measured"  # the gait planned from the posture the robot has
     assert off < 0.05, f"ended {off * 100:.1f} cm off the curve at {end}"

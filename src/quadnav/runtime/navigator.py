@@ -1064,7 +1064,8 @@ class Navigator:
             self._recover_sign = 0.0
             self._wide_scan = False
         self._log("walk", f"walked {wr.distance_m:.2f} m" + (f", stopped: {wr.stopped}" if wr.stopped else ""),
-                  pose=self.pose.tolist(), stopped=wr.stopped)
+                  pose=self.pose.tolist(), stopped=wr.stopped, gait=wr.info.get("gait"),
+                  plan_start=wr.info.get("start"))
         if wr.stopped == "tilt" or wr.max_tilt_rad > math.radians(nav.tilt_limit_deg):
             self._stop(NavStatus.FELL, f"tilt {math.degrees(wr.max_tilt_rad):.0f} deg while walking")
         elif wr.stopped == "tof":

@@ -204,6 +204,9 @@ class GaitWalker:
         self.timeline_t: list[np.ndarray] = []
         self.timeline_contacts: list[np.ndarray] = []
         self.gaits_used: list[str] = []
+        #: where the last plan started: the "measured" posture, or the "nominal" stance when the
+        #: measured one could not be planned from (then the plan's first heading is the curve's)
+        self.plan_start = "measured"
 
     def _gait_kwargs(self, gait: str) -> dict[str, Any]:
         """Arguments of ``plan_gait`` for ``gait``: its preset, with the configured overrides."""
@@ -435,11 +438,13 @@ class GaitWalker:
 
     def _plan_from(self, path: BezierPath, gait: str, start: GaitState | None, **kwargs: Any) -> Any:
         """``plan_gait`` from ``start``; from the nominal stance when that start cannot be planned."""
+        self.plan_start = "measured" if start is not None else "nominal"
         try:
             return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), initial_state=start, **kwargs)
         except QuadnavError:
             if start is None:
                 raise
+            self.plan_start = "nominal"
             return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), **kwargs)
 
     def aim_turn_rad(self, path: BezierPath) -> float:
@@ -495,6 +500,7 @@ class GaitWalker:
             if gait != "rough" or heightmap is None:
                 raise
             # No safe terrain foothold: the flat-ground plan is the next best thing.
+            self.plan_start = "nominal"
             plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait),
                              stop_distance_m=min(distance_m, path.length_m), end_stance=True)
         res, why, settle = self._run(plan, stop_check, gait)
@@ -503,7 +509,7 @@ class GaitWalker:
         total = _pose_compose(total, delta)
         return WalkResult(total, dist_total + dist, why, max(tilt_max, tilt),
                           {"gait": gait, "ik_clipped_ticks": res.ik_clipped_ticks, "aim_rad": heading,
-                           "planned_m": distance_m, "plan_s": plan.duration_s,
+                           "planned_m": distance_m, "plan_s": plan.duration_s, "start": self.plan_start,
                            "servo_stats": res.servo_stats})
 
     def back_up(self, distance_m: float, *, stop_check: Callable[[], str],
