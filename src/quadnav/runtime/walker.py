@@ -52,6 +52,9 @@ def _start_at_body(path: BezierPath) -> BezierPath:
     return BezierPath(cp, frame=path.frame)
 
 
+#: Largest spot turn [rad] made in one go (larger ones are split into equal parts).
+MAX_SPOT_TURN_RAD = math.radians(90.0)
+
 #: A walk's curve leaves the body within this angle [rad] of its heading (see :func:`_align_start`).
 START_TANGENT_MAX_RAD = math.radians(20.0)
 
@@ -392,21 +395,39 @@ class GaitWalker:
 
     def turn(self, angle_rad: float, *, stop_check: Callable[[], str],
              heightmap: HeightMap | None = None) -> WalkResult:
-        """Spot turn by ``angle_rad`` (positive = left); on uneven ground with the rough gait on the map."""
+        """Spot turn by ``angle_rad`` (positive = left); on uneven ground with the rough gait on the map.
+
+        Turns beyond ``MAX_SPOT_TURN_RAD`` are made in equal parts: one 177 deg trot turn tipped
+        the robot over on flat ground (random-509, seed 500); standing, 150-177 deg turns in one go
+        tilted the body up to 13-16 deg, the same turns in two halves at most 6 deg.
+        """
         if abs(angle_rad) < self.min_turn_rad:
             return WalkResult(np.zeros(3), 0.0)
+        n = max(1, math.ceil(abs(angle_rad) / MAX_SPOT_TURN_RAD - 1e-9))
+        total, dist, tilt = np.zeros(3), 0.0, 0.0
+        for _ in range(n):
+            part = self._turn_once(angle_rad / n, stop_check=stop_check, heightmap=heightmap, yaw=float(total[2]))
+            total = _pose_compose(total, part.delta_pose)
+            dist, tilt = dist + part.distance_m, max(tilt, part.max_tilt_rad)
+            if part.stopped:
+                return WalkResult(total, dist, part.stopped, tilt, {"gait": "turn", "parts": n})
+        return WalkResult(total, dist, "", tilt, {"gait": "turn", "parts": n})
+
+    def _turn_once(self, angle_rad: float, *, stop_check: Callable[[], str],
+                   heightmap: HeightMap | None = None, yaw: float = 0.0) -> WalkResult:
+        """One spot turn; ``yaw`` [rad]: how far the body has turned since ``heightmap`` was made."""
         gait = self.turn_gait
         kwargs: dict[str, Any] = {}
-        ground = self._gait_terrain(heightmap)  # with the ground under the feet: the camera never sees it
+        ground = self._gait_terrain(heightmap, yaw=yaw)  # with the ground under the feet: the camera never sees it
         if self._uneven_here(ground):
             # On a slope or a stair a flat trot turn tips the robot: turn slowly on the terrain,
             # from the measured posture.
             gait = "rough"
             imu = self.robot.imu.read()
-            kwargs["terrain"] = ground
+            kwargs["terrain"] = ground if abs(yaw) < 1e-9 else _rotated_terrain(ground, yaw)
             try:
                 kwargs["initial_state"] = GaitState.measured(self.profile, self.robot.positions(), imu.roll,
-                                                             imu.pitch, terrain=ground)
+                                                             imu.pitch, terrain=kwargs["terrain"])
             except QuadnavError:
                 pass
         try:

@@ -1,4 +1,4 @@
-"""A curve that leaves the robot sideways is walked where it lies, not turned by its start tangent.
+"""Walker motions that tipped or misled the robot: a curve leaving the body sideways, a half turn.
 
 The planner starts at a cell centre up to 3.5 cm from the body; moving that start onto the body
 can leave a cusp whose first tangent points 30+ deg away from the heading although the curve
@@ -67,3 +67,22 @@ def test_a_cusp_start_is_walked_along_the_curve():
     assert res.stopped == ""
     assert res.info["start"] == "measured"  # the gait planned from the posture the robot has
     assert off < 0.05, f"ended {off * 100:.1f} cm off the curve at {end}"
+
+
+def test_a_half_turn_is_made_in_two_parts_that_keep_the_body_level():
+    from quadnav.sim.robot import SimRobot
+
+    robot = SimRobot(seed=0)
+    robot.stand()
+    walker = GaitWalker(robot, robot.profile, gait="crawl")
+    y0 = robot.true_base_pose()[5]
+    res = walker.turn(math.radians(-177.0), stop_check=lambda: "")
+    turned = (robot.true_base_pose()[5] - y0 + math.pi) % (2 * math.pi) - math.pi
+    # Measured: 5.6 deg at most and the full turn; in one go the same turn tilted the body 15.9 deg
+    # (and a 177 deg one tipped the robot over in random-509).
+    assert res.info["parts"] == 2
+    assert res.stopped == ""
+    assert math.degrees(res.max_tilt_rad) < 9.0
+    assert abs(math.degrees(turned) + 177.0) < 12.0
+    odom = (res.delta_pose[2] - turned + math.pi) % (2 * math.pi) - math.pi
+    assert abs(math.degrees(odom)) < 3.0  # the parts' odometry composes
