@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from quadnav.runtime.walker import START_TANGENT_MAX_RAD, GaitWalker, _align_start, _start_at_body
 from quadnav.types import BezierPath
@@ -41,10 +40,15 @@ def test_align_start_keeps_the_curve_and_its_smoothness():
 def test_align_start_leaves_a_good_start_alone_and_falls_back_to_the_axis():
     good = BezierPath(np.array([[[0.0, 0.0], [0.2, 0.05], [0.4, 0.1]]]))
     assert _align_start(good) is good
-    # ends heading backwards: keeping that end tangent would not fix the start; leave along +x
-    hook = BezierPath(np.array([[[0.0, 0.0], [0.0, -0.2], [0.3, -0.1]]]))
+    # a hook (random-539, after the aim turn faced its end): keeping the end tangent cannot fix
+    # the start; the walk is the straight line to a point of the curve 0.25 m along it or its end
+    hook = BezierPath(np.array([[[0.0, 0.0], [-0.05, 0.06], [0.0, 0.08]], [[0.0, 0.08], [0.05, 0.1], [0.2, 0.03]]]))
     out = _align_start(hook)
-    assert _start_angle(out) == pytest.approx(0.0)
+    assert out.n_segments == 1
+    end = out.control_points[0, 2]
+    assert np.min(np.hypot(*(hook.sample(400) - end).T)) < 0.005
+    assert np.hypot(*end) > 0.1
+    assert _start_angle(out) <= START_TANGENT_MAX_RAD
 
 
 def test_a_cusp_start_is_walked_along_the_curve():

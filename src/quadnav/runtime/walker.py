@@ -59,15 +59,18 @@ MAX_SPOT_TURN_RAD = math.radians(90.0)
 START_TANGENT_MAX_RAD = math.radians(20.0)
 
 
-def _align_start(path: BezierPath, max_angle_rad: float = START_TANGENT_MAX_RAD) -> BezierPath:
+def _align_start(path: BezierPath, max_angle_rad: float = START_TANGENT_MAX_RAD,
+                 lookahead_m: float = 0.25) -> BezierPath:
     """The curve re-shaped at its start so that it leaves the body along its heading (body +x).
 
     ``plan_gait`` starts from the measured standing posture only when the curve's first tangent
     is within 30 deg of the body; beyond that it plans from a nominal stance *facing the tangent*,
     and the robot then walks the whole plan turned by the difference (random-469: a 34 deg start
     left by moving the planner's cell-centre start to the body put the path 13 cm to the side,
-    into a box). Only the first segment's middle control point moves: first to keep the tangent
-    where that segment ends (the curve stays smooth), else onto the body's x axis.
+    into a box). First the first segment's middle control point moves so that the tangent where
+    that segment ends is kept (the curve stays smooth); where that cannot bring the start within
+    ``max_angle_rad`` (a hook a few centimetres long), the walk is the straight line to the point
+    ``lookahead_m`` along the curve, the point the walker's aim turn faces.
 
     Parameters
     ----------
@@ -75,12 +78,14 @@ def _align_start(path: BezierPath, max_angle_rad: float = START_TANGENT_MAX_RAD)
         Body frame, starting at the body origin [m].
     max_angle_rad : float
         Largest start tangent [rad] left as it is.
+    lookahead_m : float
+        Arc length [m] to the end of the straight line, as in ``GaitWalker._aim_heading``.
 
     Returns
     -------
     BezierPath
-        ``path`` itself when its start is within ``max_angle_rad``, else a copy with the first
-        segment's middle control point moved (both its end points unchanged).
+        ``path`` itself when its start is within ``max_angle_rad``; else a copy with the first
+        segment's middle control point moved (its end points unchanged), or the straight line.
     """
     cp = np.array(path.control_points)
     p0, p1, p2 = cp[0]
@@ -94,8 +99,13 @@ def _align_start(path: BezierPath, max_angle_rad: float = START_TANGENT_MAX_RAD)
         return path
     end = p2 - p1 if np.hypot(*(p2 - p1)) > 1e-9 else p2 - p0
     smooth = p2 - 0.5 * chord * end / np.hypot(*end)
-    cp[0, 1] = smooth if angle(smooth) <= max_angle_rad else p0 + (0.5 * chord, 0.0)
-    return BezierPath(cp, frame=path.frame)
+    if angle(smooth) <= max_angle_rad:
+        cp[0, 1] = smooth
+        return BezierPath(cp, frame=path.frame)
+    pts = path.sample(32)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    q = pts[min(int(np.searchsorted(s, min(lookahead_m, s[-1]))), len(pts) - 1)]
+    return BezierPath(np.array([[p0, 0.5 * (p0 + q), q]]), frame=path.frame)
 
 
 def _rotated_terrain(hm: HeightMap, angle: float) -> Callable[[np.ndarray], np.ndarray]:
