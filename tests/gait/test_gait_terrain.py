@@ -116,3 +116,25 @@ def test_fill_unseen_carries_a_ramp_into_the_blind_zone_and_keeps_box_tops_out()
     out = fill_unseen(hm, np.c_[feet[:, :2], np.zeros(4)], radius_m=0.6)
     assert np.nanmax(np.abs(np.asarray(out["elevation"])[near])) < 1e-6
     assert fill_unseen(out, None) is out  # nothing left to fill
+
+
+def test_fill_unseen_keeps_a_walkable_box_top_out_and_a_tread_in():
+    # Perception calls a box's flat top walkable; 16 cm above the feet it is no ground of theirs
+    # (random-509: it tilted the fill by 9 cm on flat ground). A 9 cm tread is.
+    from quadnav.gait.terrain import fill_unseen
+
+    n, res = 50, 0.05
+    origin = (-n * res / 2, -n * res / 2)
+    xs = origin[0] + (np.arange(n) + 0.5) * res
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    feet = np.array([[x, y, 0.0] for x in (0.095, -0.095) for y in (0.095, -0.095)])
+    near = np.hypot(X, Y) < 0.45
+    top = (np.abs(X) < 0.3) & (Y < -0.45) & (Y > -0.8)
+    hm = HeightMap({"elevation": _blind(np.where(top, 0.16, 0.0), xs), "walkable": np.ones((n, n), bool)}, res, origin)
+    out = fill_unseen(hm, feet, radius_m=0.6)
+    assert np.nanmax(np.abs(np.asarray(out["elevation"])[near])) < 1e-6
+    tread = X > 0.3  # its near edge lies in the blind zone
+    hm = HeightMap({"elevation": _blind(np.where(tread, 0.09, 0.0), xs), "walkable": np.ones((n, n), bool)}, res,
+                   origin)
+    out = fill_unseen(hm, feet, radius_m=0.6)
+    assert np.nanmax(np.asarray(out["elevation"])[near]) > 0.03  # the step ahead is ground to climb

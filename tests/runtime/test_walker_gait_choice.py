@@ -46,3 +46,26 @@ def test_after_an_aim_turn_the_gait_is_chosen_on_the_path_in_the_maps_frame(monk
     # the turned frame's path runs straight ahead over flat map cells: that would be "crawl"
     assert seen["gait"] == "rough"
     assert abs(w._aim_heading(path) + math.pi / 2) < 0.1
+
+
+def _floor_with(res=0.05, n=40):
+    origin = (-n * res / 2, -n * res / 2)
+    xs = origin[0] + (np.arange(n) + 0.5) * res
+    return origin, xs
+
+
+def test_a_box_beside_the_robot_does_not_make_a_spot_turn_rough():
+    w = GaitWalker(None, load_robot("spotmicro"), gait="auto")
+    origin, xs = _floor_with()
+    e = np.zeros((40, 40), np.float32)
+    box = (xs[:, None] > 0.05) & (xs[:, None] < 0.4) & (xs[None, :] > 0.15) & (xs[None, :] < 0.5)
+    e[box] = 0.3
+    flat = HeightMap({"elevation": e, "walkable": ~box, "unknown": np.zeros_like(box)}, 0.05, origin)
+    assert w._uneven_here(flat)  # every cell counted: the box's top is 30 cm up (the old rule)
+    assert w.turn_gait_on(flat) == w.turn_gait
+    # a 15 deg ramp under the robot: walkable ground that varies
+    ramp = HeightMap({"elevation": (np.tan(np.radians(15)) * np.clip(xs[:, None] + 0 * xs[None, :], 0, None)
+                                    ).astype(np.float32), "walkable": np.ones((40, 40), bool),
+                      "unknown": np.zeros((40, 40), bool)}, 0.05, origin)
+    assert w.turn_gait_on(ramp) == "rough"
+    assert w.turn_gait_on(None) == w.turn_gait

@@ -104,6 +104,44 @@ def _heightmap_fn(hm: HeightMap) -> HeightFn:
     return fn
 
 
+#: Seen cells next to each other that differ more than this [m] are not one stretch of ground.
+FILL_STEP_M = 0.04
+#: A stretch of seen ground fills the blind zone when it comes this close [m] to a foot's height.
+FILL_MAX_RISE_M = 0.095
+
+
+def _ground_reached_from(e: np.ndarray, seen: np.ndarray, xs: np.ndarray, ys: np.ndarray,
+                         feet: np.ndarray) -> np.ndarray:
+    """The part of ``seen`` that is ground continuous with the feet's.
+
+    The seen cells fall into stretches of ground split where neighbours differ by more than
+    ``FILL_STEP_M`` (a ramp is one stretch with the floor; a box's flat top, which perception
+    calls walkable, is another). Stretches that nowhere come within ``FILL_MAX_RISE_M`` of the
+    height of the foot nearest each cell are dropped: a 16 cm box top 0.6 m away tilted the
+    filled blind zone by 9 cm on flat ground, and the rough gait chosen there tipped the robot
+    over (random-509, seed 500).
+    """
+    from scipy import ndimage
+
+    z = np.where(seen, e, np.nan)
+    split = np.zeros(seen.shape, bool)
+    with np.errstate(invalid="ignore"):
+        jump0 = np.abs(np.diff(z, axis=0)) > FILL_STEP_M
+        jump1 = np.abs(np.diff(z, axis=1)) > FILL_STEP_M
+    split[1:] |= jump0
+    split[:-1] |= jump0
+    split[:, 1:] |= jump1
+    split[:, :-1] |= jump1
+    lab, n = ndimage.label(seen & ~split)
+    if n == 0:
+        return seen & ~split
+    d2 = (xs[:, None, None] - feet[None, None, :, 0]) ** 2 + (ys[None, :, None] - feet[None, None, :, 1]) ** 2
+    rise = np.abs(e - feet[np.argmin(d2, axis=2), 2])
+    closest = ndimage.minimum(np.where(lab > 0, rise, np.inf), lab, index=np.arange(1, n + 1))
+    keep = np.r_[False, np.asarray(closest) <= FILL_MAX_RISE_M]
+    return keep[lab]
+
+
 def fill_unseen(hm: HeightMap, points_xyz: np.ndarray | None = None, *, radius_m: float = 0.6,
                 fit_radius_m: float | None = None) -> HeightMap:
     """Heights for the unseen cells round the robot, interpolated from the seen ground and ``points_xyz``.
@@ -150,12 +188,16 @@ def fill_unseen(hm: HeightMap, points_xyz: np.ndarray | None = None, *, radius_m
         seen &= np.asarray(hm["walkable"], bool)
     if "unknown" in hm:
         seen &= ~np.asarray(hm["unknown"], bool)
-    ii, jj = np.nonzero(seen)
-    pts = np.column_stack([xs[ii], ys[jj]])
-    vals = e[ii, jj]
+    q = None
     if points_xyz is not None:
         q = np.asarray(points_xyz, dtype=np.float64).reshape(-1, 3)
         q = q[np.all(np.isfinite(q), axis=1)]
+        if len(q):
+            seen = _ground_reached_from(e, seen, xs, ys, q)
+    ii, jj = np.nonzero(seen)
+    pts = np.column_stack([xs[ii], ys[jj]])
+    vals = e[ii, jj]
+    if q is not None:
         pts, vals = np.vstack([pts, q[:, :2]]), np.concatenate([vals, q[:, 2]])
     if len(vals) < 3:
         return hm

@@ -423,16 +423,44 @@ class GaitWalker:
                 return WalkResult(total, dist, part.stopped, tilt, {"gait": "turn", "parts": n})
         return WalkResult(total, dist, "", tilt, {"gait": "turn", "parts": n})
 
+    def turn_gait_on(self, hm: HeightMap | None) -> str:
+        """The gait of a spot turn with the scan ``hm`` (body frame) round the robot.
+
+        ``"rough"`` where the body is tilted more than ``rough_tilt_deg``, the measured feet stand
+        more than the rough threshold apart in height (a stair), or the seen walkable ground round
+        the robot varies by more than that; else the flat ``turn_gait``. Neither a box beside the
+        robot nor the blind zone's filled-in heights count: each made a rough turn on flat ground
+        (random-509, seed 500: a box-foot cell 0.6 m away tilted the fill by 9 cm), which tipped
+        the robot over.
+        """
+        if self._tilt_rad() > self.rough_tilt_rad or self._uneven_here(hm, walkable_only=True):
+            return "rough"
+        feet = self._feet_levelled()
+        if feet is not None and float(np.ptp(feet[:, 2])) > self.rough_threshold_m:
+            return "rough"
+        return self.turn_gait
+
+    def _feet_levelled(self) -> np.ndarray | None:
+        """Foot sphere centres (4, 3) [m] in the levelled body frame (measured joints, IMU roll and
+        pitch), or None without a robot to read."""
+        if self.robot is None:
+            return None
+        try:
+            imu = self.robot.imu.read()
+            R = pose_rotation(np.array([0.0, 0.0, 0.0, float(imu.roll), float(imu.pitch), 0.0]))
+            return leg_fk(self.profile, np.asarray(self.robot.positions(), float)) @ R.T
+        except (QuadnavError, ValueError, AttributeError):
+            return None
+
     def _turn_once(self, angle_rad: float, *, stop_check: Callable[[], str],
                    heightmap: HeightMap | None = None, yaw: float = 0.0) -> WalkResult:
         """One spot turn; ``yaw`` [rad]: how far the body has turned since ``heightmap`` was made."""
-        gait = self.turn_gait
         kwargs: dict[str, Any] = {}
         ground = self._gait_terrain(heightmap, yaw=yaw)  # with the ground under the feet: the camera never sees it
-        if self._uneven_here(ground):
+        gait = self.turn_gait_on(heightmap)
+        if gait == "rough":
             # On a slope or a stair a flat trot turn tips the robot: turn slowly on the terrain,
             # from the measured posture.
-            gait = "rough"
             imu = self.robot.imu.read()
             kwargs["terrain"] = ground if abs(yaw) < 1e-9 else _rotated_terrain(ground, yaw)
             try:
