@@ -129,6 +129,20 @@ _AT_NOMINAL_M = 0.005  # feet closer than this to their target do not step in pl
 MAX_BODY_PITCH_DEG = 15.0
 #: Least height of the swinging foot sphere above the terrain under it (rough terrain) [m].
 SWING_CLEARANCE_M = 0.01
+#: On terrain, a foot target the legs cannot quite reach (a foot swinging up a stair right in front
+#: of the riser, with the body shifted sideways over the support triangle, needs the abduction a few
+#: degrees past its limit) is clipped to the workspace when the clipped foot stays this close to it;
+#: further out the plan is refused (:class:`Unreachable`) as on flat ground, where nothing is clipped [m].
+TERRAIN_IK_TOLERANCE_M = 0.02
+#: Terrain footholds: when no flat spot lies within the step's own search radius (the planning
+#: region, ``0.9 reach_radius_m``), the search is repeated this far from the desired spot before a
+#: foot is put on an uneven spot (a step edge) [m].
+FOOTHOLD_WIDE_SEARCH_M = 0.1
+#: On a height map a swing clears the highest terrain within this many cells of its path (besides
+#: the foot's own radius): the map smooths a riser into a ramp about one cell (5 cm) wide, and the
+#: true edge can be anywhere on it; clearing only the ramp, a front foot swinging onto the first
+#: tread of ``stairs.toml`` met the riser 3 cm below its edge. (Exact terrain: no margin.)
+SWING_EDGE_MARGIN_CELLS = 0.8
 #: On uneven footholds no leg is stretched more than this beyond the nominal body height [m].
 MAX_EXTRA_EXTENSION_M = 0.02
 #: Static gaits: the body-shift knots keep the centre of mass this far inside each support triangle
@@ -603,10 +617,22 @@ class _Planner:
                 return ok
 
             _, _, yaw = self.track.pose1(s_land)
-            ch = choose_foothold(self.terrain, xy, previous_z=prev_z - self.fr, foot_radius_m=self.fr,
-                                 max_step_m=float(self.profile.max_step_m), search_radius_m=self.r,
-                                 allowed=allowed, fallback="desired",
-                                 forward=np.array([math.cos(yaw), math.sin(yaw)]))
+            kw = dict(previous_z=prev_z - self.fr, foot_radius_m=self.fr, max_step_m=float(self.profile.max_step_m),
+                      allowed=allowed, fallback="desired", forward=np.array([math.cos(yaw), math.sin(yaw)]))
+            ch = choose_foothold(self.terrain, xy, search_radius_m=self.r, **kw)
+            if not ch.flat:
+                # No flat spot near the desired one (a foothold planned at the front of its region
+                # onto a step edge, with the tread beyond the region): look further before putting
+                # the foot on the edge (further back, the stance is shorter, the leg steps sooner).
+                wide = choose_foothold(self.terrain, xy, search_radius_m=FOOTHOLD_WIDE_SEARCH_M, **kw)
+                if not wide.flat and len(s_chk) > 1:
+                    # Still none (the ground round a step's edge no foot may stand on is wider than
+                    # the region): a flat spot inside the region at touchdown only; the leg steps
+                    # again sooner, and then over the edge.
+                    s_chk[:] = s_chk[:1]
+                    wide = choose_foothold(self.terrain, xy, search_radius_m=FOOTHOLD_WIDE_SEARCH_M, **kw)
+                if wide.flat:
+                    ch = wide
             self.unsafe += int(not ch.flat)
             self.high_steps += int(not ch.within_step)
             return np.array([ch.xyz[0], ch.xyz[1], ch.xyz[2] + self.fr])
@@ -639,15 +665,16 @@ class _Planner:
         phi = np.linspace(0.0, 1.0, 101)
         d = p1[:2] - p0[:2]
         n = np.linalg.norm(d)
-        ahead = d / n * self.fr if n > 1e-9 else np.zeros(2)
+        margin = SWING_EDGE_MARGIN_CELLS * (self.terrain.resolution_m or 0.0)
+        ahead = d / n * (self.fr + margin) if n > 1e-9 else np.zeros(2)
         a_max = self.p.swing_lift_fraction
         fracs = [0.0] + [a for a in (0.05, 0.1, 0.15, 0.2, 0.25, 0.3) if a <= a_max + 1e-12]
         for _ in range(8):
             for a in fracs:
                 path = _swing(p0, p1, apex, phi, a)
                 # ground under the sphere's centre, and the highest under its front and back edge
-                gs = [self.ground(path[:, :2] + k * ahead) for k in (-1.0, 0.0, 1.0)]
-                g0 = np.where(np.isfinite(gs[1]), gs[1], -np.inf)
+                gs = [self.ground(path[:, :2] + k * ahead) for k in (-1.0, -0.5, 0.0, 0.5, 1.0)]
+                g0 = np.where(np.isfinite(gs[2]), gs[2], -np.inf)
                 g = np.where(np.isfinite(np.maximum.reduce(gs)), np.maximum.reduce(gs), -np.inf)
                 # Clearance over terrain that sticks out above the line between the footholds (a
                 # stair edge, a bump); elsewhere (floor, uniform slope) the foot just stays above it.
@@ -1107,7 +1134,7 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
           initial_state: GaitState | None, end_stance: bool, body_height_m: float | None,
           spot_turn: bool, reverse: bool = False) -> PlannedGait:
     """Plan on ``track`` (yaw: the direction of motion); ``reverse``: the body faces away from it."""
-    from quadnav.gait.kinematics import body_ik, feet_world_to_body
+    from quadnav.gait.kinematics import feet_world_to_body
 
     h = profile.body_height_m if body_height_m is None else float(body_height_m)
     if not (math.isfinite(h) and h > 0):
@@ -1250,11 +1277,8 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     body[:, 5] = gyaw + yaw_off
 
     feet_body = feet_world_to_body(feet, body)
-    try:
-        q = body_ik(profile, feet, body)
-    except Unreachable as exc:
-        raise Unreachable(f"{gait} plan needs an unreachable foot target (samples at {control_hz:g} Hz): "
-                          f"{exc}") from None
+    q, ik_clipped, ik_clip_max = _joint_targets(profile, feet_body, gait=gait, control_hz=control_hz,
+                                                 tolerance_m=TERRAIN_IK_TOLERANCE_M if terrain is not None else 0.0)
 
     ref0 = _initial_ref(steps, state.reference_leg) if state.standing else state.reference_leg
     ref_t = _reference_timeline(steps, t, ref0)
@@ -1273,6 +1297,8 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
         "steps_above_max_step": pl.high_steps,
         "slowdowns": slowdowns,
         "overruns": len(pl.overruns),  # left after the last attempt (feet briefly outside their region)
+        "ik_clipped_samples": ik_clipped,  # (sample, leg) targets put at the workspace's edge (terrain)
+        "ik_clip_max_m": ik_clip_max,  # largest distance of such a clipped foot from its target [m]
         "min_speed_scale": float(scale.min()),
         "walked_m": float(s[-1]),
         "path_length_m": track.length,
@@ -1287,6 +1313,54 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     }
     return PlannedGait(t=t, body_pose=body, feet_world=feet, feet_body=feet_body, contacts=contacts,
                        reference_leg=ref_t, joint_targets=q, gait=gait, footholds=footholds, state=final, meta=meta)
+
+
+def _joint_targets(profile: Any, feet_body: np.ndarray, *, gait: str, control_hz: float,
+                   tolerance_m: float) -> tuple[np.ndarray, int, float]:
+    """Joint targets (T, 4, 3) of body-frame feet, clipping targets at most ``tolerance_m`` outside reach.
+
+    Parameters
+    ----------
+    profile : RobotProfile
+    feet_body : ndarray, shape (T, 4, 3)
+        Foot sphere centres in the body frame [m].
+    gait : str
+        For the message.
+    control_hz : float
+        For the message.
+    tolerance_m : float
+        A target the legs cannot reach is replaced by the nearest one they can (the IK projected
+        onto the workspace and the joints clipped to their limits) when the foot of the clipped
+        joints (:func:`quadnav.gait.kinematics.leg_fk`) is within this distance of it [m]; 0: none.
+
+    Returns
+    -------
+    q : ndarray, shape (T, 4, 3)
+        Joint angles [rad].
+    n_clipped : int
+        Number of (sample, leg) targets clipped.
+    max_clip_m : float
+        Largest distance of a clipped foot from its target [m] (0 if none).
+
+    Raises
+    ------
+    Unreachable
+        A target further than ``tolerance_m`` outside what the leg can reach (or any, with 0).
+    """
+    from quadnav.gait.kinematics import leg_fk, workspace_check
+
+    chk = workspace_check(profile, feet_body)
+    if np.all(chk.ok):
+        return chk.q, 0, 0.0
+    bad = ~chk.ok
+    miss = np.linalg.norm(leg_fk(profile, chk.q) - feet_body, axis=-1)
+    if tolerance_m > 0 and np.all(miss[bad] <= tolerance_m):
+        return chk.q, int(bad.sum()), float(miss[bad].max())
+    far = np.argwhere(bad & (miss > tolerance_m))
+    msgs = [f"{chk.describe(tuple(int(i) for i in b))} (foot {miss[tuple(b)] * 1e3:.0f} mm off)" for b in far[:3]]
+    more = f" (and {len(far) - 3} more)" if len(far) > 3 else ""
+    raise Unreachable(f"{gait} plan needs an unreachable foot target (samples at {control_hz:g} Hz): "
+                      + "; ".join(msgs) + more)
 
 
 def _lipm_com(zmp: np.ndarray, dt: float, tau: float) -> np.ndarray:

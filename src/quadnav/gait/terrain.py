@@ -6,14 +6,16 @@ the path frame's z = 0, NaN unknown) or any callable ``height(xy (N, 2)) -> (N,)
 
 Foothold placement (paper 4.6, rough-terrain gait): a desired foothold is moved to the nearest
 *safe* spot within a search radius. A spot is safe when the terrain under the foot disc, widened
-by ``edge_margin_m``, is known and even to within ``flat_tolerance_m`` about a local plane (so the
-foot is never put on a step edge or a riser, while a uniform slope is fine), and when it is no
+by ``edge_margin_m``, is known and even to within ``flat_tolerance_m`` about a local plane no
+steeper than ``max_slope_deg`` (so the foot is never put on a step edge or a riser, nor on the
+steep ramp a height map's interpolation makes of one, while a walkable slope is fine), and when it is no
 higher or lower than ``max_step_m`` from the leg's previous foothold (the highest step the robot
 may climb). The search prefers spots that do not move the foot backwards (a shorter stance).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,9 +24,14 @@ import numpy as np
 from quadnav.errors import InvalidInput, Unreachable
 from quadnav.types import HeightMap
 
-__all__ = ["Terrain", "as_terrain", "FootholdChoice", "choose_foothold", "flat_terrain", "fill_unseen"]
+__all__ = ["Terrain", "as_terrain", "FootholdChoice", "choose_foothold", "flat_terrain", "fill_unseen",
+           "edge_cells", "EDGE_MARGIN_M", "EDGE_MIN_DROP_M"]
 
 HeightFn = Callable[[np.ndarray], np.ndarray]
+
+#: Steepest ground plane a foothold may lie on [deg] (the 15 deg slope world is walkable; the ramp a
+#: height map's interpolation makes of a 9 cm riser between 5 cm cells is ~60 deg).
+MAX_FOOTHOLD_SLOPE_DEG = 25.0
 
 
 class Terrain:
@@ -36,11 +43,19 @@ class Terrain:
         ``height(xy)`` with ``xy`` of shape (N, 2) [m] returning (N,) heights [m] (NaN unknown).
     name : str
         For messages.
+    resolution_m : float, optional
+        Cell size of the height map behind it [m] (None: exact heights).
+    edge_fn : callable, optional
+        ``edge(xy (N, 2)) -> (N,)`` bool: the points lie on a cell a step's edge may lie in
+        (:func:`edge_cells`; :meth:`near_edge`).
     """
 
-    def __init__(self, height_fn: HeightFn, name: str = "terrain") -> None:
+    def __init__(self, height_fn: HeightFn, name: str = "terrain", resolution_m: float | None = None,
+                 edge_fn: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self._fn = height_fn
         self.name = name
+        self.resolution_m = None if resolution_m is None else float(resolution_m)
+        self._edge_fn = edge_fn
 
     def height(self, xy: np.ndarray) -> np.ndarray:
         """Heights (N,) [m] at path-frame points ``xy`` (N, 2); NaN where unknown."""
@@ -59,14 +74,81 @@ class Terrain:
         any sample is unknown.
         """
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        return self._fit(xy, radius_m, n_ring)[0]
+
+    def local_slope(self, xy: np.ndarray, radius_m: float, n_ring: int = 12) -> np.ndarray:
+        """Gradient magnitude (rise over run) of the plane :meth:`local_range` fits, shape (N,); NaN if unknown."""
+        return self._fit(np.asarray(xy, dtype=np.float64).reshape(-1, 2), radius_m, n_ring)[1]
+
+    def _fit(self, xy: np.ndarray, radius_m: float, n_ring: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ang = np.linspace(0.0, 2 * np.pi, n_ring, endpoint=False)
         ring = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         offs = np.concatenate([[[0.0, 0.0]], 0.5 * radius_m * ring, radius_m * ring])  # (K, 2)
         pts = (xy[:, None, :] + offs[None]).reshape(-1, 2)
         z = self.height(pts).reshape(xy.shape[0], -1)
         A = np.concatenate([np.ones((len(offs), 1)), offs], axis=1)  # (K, 3): plane a + b dx + c dy
-        resid = z - (z @ np.linalg.pinv(A).T) @ A.T
-        return resid.max(axis=1) - resid.min(axis=1)  # NaN propagates
+        coef = z @ np.linalg.pinv(A).T  # (N, 3)
+        resid = z - coef @ A.T
+        return resid.max(axis=1) - resid.min(axis=1), np.hypot(coef[:, 1], coef[:, 2]), coef  # NaN propagates
+
+    def near_edge(self, xy: np.ndarray, radius_m: float) -> np.ndarray:
+        """Whether a disc of ``radius_m`` round each point (N, 2) touches an edge cell of the map, shape (N,).
+
+        See :func:`edge_cells`; always False for exact terrain (no cell size).
+        """
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if self._edge_fn is None:
+            return np.zeros(len(xy), bool)
+        ang = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+        ring = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        offs = np.concatenate([[[0.0, 0.0]], 0.5 * radius_m * ring, radius_m * ring])
+        hit = np.asarray(self._edge_fn((xy[:, None, :] + offs[None]).reshape(-1, 2)), bool)
+        return hit.reshape(len(xy), -1).any(axis=1)
+
+
+#: Least distance of a foothold's disc from an edge of the terrain [m] (exact heights).
+EDGE_MARGIN_M = 0.02
+
+
+#: A map cell is an edge cell when a neighbour is at least this much lower [m].
+EDGE_MIN_DROP_M = 0.03
+
+
+def edge_cells(hm: HeightMap, min_drop_m: float = EDGE_MIN_DROP_M) -> np.ndarray:
+    """Cells (bool) of ``hm``'s ``elevation`` with an 8-neighbour at least ``min_drop_m`` lower.
+
+    A height map's cell holds the highest point seen in it, so the cell a step's edge falls in
+    reads as the top of the step (or, partly seen, as something between): the edge lies anywhere
+    in the first cell above the lower ground, never in the lower cells. A foot on such a cell may
+    stand in front of the riser (at the first riser of ``stairs.toml`` the map read the tread
+    4.5 cm before it, and a front foot planned there met the riser), so footholds keep their
+    disc off these cells.
+    """
+    e = np.asarray(hm["elevation"], dtype=np.float64)
+    pad = np.pad(e, 1, constant_values=np.nan)
+    nx, ny = e.shape
+    low = np.full(e.shape, np.inf)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di or dj:
+                nb = pad[1 + di:1 + di + nx, 1 + dj:1 + dj + ny]
+                low = np.fmin(low, np.where(np.isfinite(nb), nb, np.inf))
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(e) & (e - low >= min_drop_m)
+
+
+def _cell_lookup(hm: HeightMap, mask: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """``fn(xy (N, 2)) -> (N,)`` bool: ``mask`` at the cells of the points (False outside the grid)."""
+    m = np.asarray(mask, bool)
+
+    def fn(xy: np.ndarray) -> np.ndarray:
+        c = hm.xy_to_cell(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
+        ok = hm.in_bounds(c)
+        out = np.zeros(len(c), bool)
+        out[ok] = m[c[ok, 0], c[ok, 1]]
+        return out
+
+    return fn
 
 
 def flat_terrain(z0: float = 0.0) -> Terrain:
@@ -191,7 +273,8 @@ def as_terrain(terrain: HeightMap | HeightFn | Terrain | None, *, frame: str | N
             raise InvalidInput(f"terrain height map has no 'elevation' layer; it has {sorted(terrain.layers)}")
         if frame is not None and terrain.frame != frame:
             raise InvalidInput(f"terrain height map is in frame {terrain.frame!r} but the path is in {frame!r}")
-        return Terrain(_heightmap_fn(terrain), name="height map")
+        return Terrain(_heightmap_fn(terrain), name="height map", resolution_m=terrain.resolution,
+                       edge_fn=_cell_lookup(terrain, edge_cells(terrain)))
     if callable(terrain):
         return Terrain(terrain, name="terrain function")
     raise InvalidInput(f"terrain must be a HeightMap or a callable height(xy) -> z, got {type(terrain).__name__}")
@@ -222,6 +305,7 @@ class FootholdChoice:
 def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: float | None = None,
                     foot_radius_m: float = 0.012, edge_margin_m: float = 0.02, flat_tolerance_m: float = 0.015,
                     max_step_m: float = 0.08, search_radius_m: float = 0.04, search_step_m: float = 0.005,
+                    max_slope_deg: float = MAX_FOOTHOLD_SLOPE_DEG,
                     allowed: Callable[[np.ndarray], np.ndarray] | None = None,
                     fallback: str = "error", forward: np.ndarray | None = None,
                     backward_penalty: float = 1.0) -> FootholdChoice:
@@ -238,7 +322,12 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
     foot_radius_m, edge_margin_m : float
         The flatness test covers a disc of ``foot_radius_m + edge_margin_m`` [m].
     flat_tolerance_m : float
-        Largest height range within that disc for a spot to count as flat [m].
+        Largest height range within that disc about its fitted plane for a spot to count as flat [m];
+        nor may the disc touch a map cell the terrain calls an edge (:meth:`Terrain.near_edge`).
+    max_slope_deg : float
+        Steepest fitted plane a flat spot may have [deg]: a height map interpolated between a
+        floor cell and a tread cell turns a riser into a steep ramp one cell wide, even to
+        within ``flat_tolerance_m`` about its plane, which is no foothold.
     max_step_m : float
         Highest step up or down between consecutive footholds of a leg [m].
     search_radius_m, search_step_m : float
@@ -283,8 +372,12 @@ def choose_foothold(terrain: Terrain, desired_xy: np.ndarray, *, previous_z: flo
         known = np.isfinite(z)
         if allowed is not None:
             known &= np.asarray(allowed(c), dtype=bool)
-        rng = terrain.local_range(c, foot_radius_m + edge_margin_m)
-        flat = np.isfinite(rng) & (rng <= flat_tolerance_m)
+        c = np.asarray(c, dtype=np.float64).reshape(-1, 2)
+        r0 = foot_radius_m + edge_margin_m
+        rng, slope, _ = terrain._fit(c, r0, 12)
+        flat = np.isfinite(rng) & (rng <= flat_tolerance_m) & (slope <= math.tan(math.radians(max_slope_deg)))
+        if flat.any():
+            flat[flat] = ~terrain.near_edge(c[flat], r0)  # nor on a map cell a step's edge may lie in
         step_ok = np.ones(len(c), bool)
         if previous_z is not None and np.isfinite(previous_z):
             step_ok = np.abs(z - previous_z) <= max_step_m

@@ -29,7 +29,7 @@ from quadnav.perception.walls import walls_map
 from quadnav.types import HeightMap
 
 __all__ = ["tof_footprint", "fuse_tof", "tof_reading_used", "ground_range_m", "GROUND_RADIUS_M",
-           "GROUND_MAX_RMS_M", "GROUND_MIN_CELLS"]
+           "GROUND_MAX_RMS_M", "GROUND_MIN_CELLS", "cone_lowest_z", "riser_explains", "RISER_MIN_RISE_M"]
 
 #: Walkable cells within this horizontal distance [m] of the beam axis' hit give the ground plane.
 GROUND_RADIUS_M = 0.2
@@ -149,6 +149,100 @@ def ground_range_m(hm: HeightMap, range_m: float, *, T_body_tof: np.ndarray, flo
         s = num / den
     s = s[np.isfinite(s) & (s > 0)]
     return float(s.min()) if s.size else float("inf")
+
+
+#: A tread rises at least this much above the ground the robot stands on [m].
+RISER_MIN_RISE_M = 0.03
+
+
+def cone_lowest_z(range_m: float, T_body_tof: np.ndarray, *, fov_deg: float = 25.0) -> float:
+    """Lowest z [m] (in the frame of ``T_body_tof``, z up) a return at ``range_m`` can come from.
+
+    The sensor reports the nearest surface anywhere in its cone, so the hit lies on the part of
+    the sphere of radius ``range_m`` inside the cone; its lowest point is on the cone's lowest ray.
+    """
+    T = np.asarray(T_body_tof, dtype=np.float64)
+    axis = T[:3, 0] / max(float(np.linalg.norm(T[:3, 0])), 1e-12)
+    dep = math.asin(float(np.clip(-axis[2], -1.0, 1.0))) + math.radians(fov_deg) / 2.0
+    return float(T[2, 3] - range_m * math.sin(min(dep, math.pi / 2)))
+
+
+def riser_explains(hm: HeightMap, range_m: float, T_body_tof: np.ndarray, *, elevation: np.ndarray,
+                   floor_z_m: float, ground_m: float, max_step_m: float, fov_deg: float = 25.0,
+                   beyond_m: float = 0.2, tol_m: float = 0.02, min_cells: int = 2) -> bool:
+    """Whether a near ToF reading can be the riser of a step the robot can climb, as the map shows it.
+
+    Nearer than the camera's minimum range the ToF marks what it meets as an obstacle; in front
+    of a stair that is the first riser, and the plan turned away from (and the walks stopped at)
+    a flight the camera had mapped as climbable. The reading is the riser when, in the cone's
+    direction between its nearest ground reach and ``beyond_m`` past the axis' hit, the map shows
+    walkable ground (``elevation``: this scan's, with what earlier scans measured where it saw
+    nothing) ``RISER_MIN_RISE_M`` to ``max_step_m`` above the robot's ground and no wall, and
+    the cone's lowest possible return at this range is no higher than that tread (plus
+    ``tol_m``). Anything nearer or higher (a post, a box's face, a phantom reading) stays an
+    obstacle.
+
+    Parameters
+    ----------
+    hm : HeightMap
+        The map (grid, ``walls`` of the camera's heights), in the levelled frame of ``T_body_tof``.
+    range_m : float
+        The reading [m].
+    T_body_tof : ndarray, shape (4, 4)
+        Sensor pose in the map's (levelled) frame; the beam is its +x axis.
+    elevation : ndarray
+        Ground heights [m above the map's floor] to judge by (NaN unknown).
+    floor_z_m : float
+        z of the map's elevation 0 in the sensor's frame [m].
+    ground_m : float
+        Elevation [m] of the ground the robot stands on.
+    max_step_m : float
+        Highest step the robot climbs [m] (the walls threshold).
+    fov_deg : float
+        Full cone angle [deg].
+    beyond_m : float
+        How far past the axis' hit a tread is looked for [m].
+    tol_m : float
+        Allowance for noise and body sway on the heights [m].
+    min_cells : int
+        Tread cells needed.
+
+    Returns
+    -------
+    bool
+    """
+    T = np.asarray(T_body_tof, dtype=np.float64)
+    if not (math.isfinite(range_m) and math.isfinite(floor_z_m) and math.isfinite(ground_m)):
+        return False
+    z_low = cone_lowest_z(range_m, T, fov_deg=fov_deg) - floor_z_m  # as an elevation
+    if z_low > ground_m + max_step_m + tol_m:
+        return False
+    p0, axis = T[:3, 3], T[:3, 0] / max(float(np.linalg.norm(T[:3, 0])), 1e-12)
+    horiz = math.hypot(axis[0], axis[1])
+    if horiz < 1e-6:
+        return False
+    half = math.radians(fov_deg) / 2.0
+    dep_max = min(math.asin(float(np.clip(-axis[2], -1, 1))) + half, math.pi / 2)
+    near = range_m * math.cos(dep_max) - hm.resolution
+    far = range_m * horiz + beyond_m
+    yaw = math.atan2(axis[1], axis[0])
+    xs, ys = hm.cell_centers()
+    dx, dy = xs[:, None] - p0[0], ys[None, :] - p0[1]
+    along = dx * math.cos(yaw) + dy * math.sin(yaw)
+    across = -dx * math.sin(yaw) + dy * math.cos(yaw)
+    band = (along >= near) & (along <= far) & (np.abs(across) <= np.maximum(np.abs(along) * math.tan(half),
+                                                                             hm.resolution))
+    e = np.asarray(elevation, dtype=np.float64)
+    known = np.isfinite(e)
+    walls = walls_map(np.where(known, e, np.nan).astype(np.float32), max_step_m=max_step_m, unknown=~known)["walls"]
+    if (band & known & walls).any():
+        return False  # a face the camera saw: an obstacle
+    rise = e - ground_m
+    with np.errstate(invalid="ignore"):
+        tread = band & known & ~walls & (rise >= RISER_MIN_RISE_M) & (rise <= max_step_m)
+    if int(tread.sum()) < min_cells:
+        return False
+    return z_low <= float(np.max(e[tread])) + tol_m
 
 
 def fuse_tof(hm: HeightMap, reading: RangeReading, *, T_body_tof: np.ndarray, fov_deg: float = 25.0,

@@ -43,7 +43,7 @@ from quadnav._jit import warmup
 from quadnav.config import Config
 from quadnav.drivers.base import Clock, DepthCamera, Imu, PanServo, RangeReading, RangeSensor
 from quadnav.errors import DeviceError, InvalidInput, QuadnavError
-from quadnav.geometry import fit_plane, make_transform, rot_y
+from quadnav.geometry import fit_plane, make_transform, rot_y, rpy_to_matrix
 from quadnav.runtime.odom_map import OdomMap, Route
 from quadnav.runtime.turn_room import (
     back_out_distance_m,
@@ -56,7 +56,7 @@ from quadnav.runtime.turn_room import (
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
 __all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans",
-           "blind_zone_walls"]
+           "blind_zone_walls", "square_on_path"]
 
 
 class NavState(enum.StrEnum):
@@ -245,7 +245,13 @@ def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray,
     -------
     HeightMap
         ``walls``, ``walkable`` and ``unknown`` updated where this scan was unknown, plus a
-        ``recalled`` layer (bool) marking the filled cells.
+        ``recalled`` layer (bool) marking the filled cells and a ``recalled_elevation`` layer
+        (float, NaN elsewhere): the heights the scans saw on the recalled walkable cells, on
+        this scan's floor (:func:`_height_offset`). The ``elevation`` layer is not changed (the
+        planner keeps the cells it did not see unknown); the gait's terrain uses these heights
+        for the camera's blind zone (``GaitWalker``), where it would otherwise interpolate
+        between the feet and the seen ground (at a stair's riser: a ramp from the floor to the
+        tread, with footholds half way up the riser).
     """
     if not memory:
         return hm
@@ -257,24 +263,242 @@ def recall_scans(hm: HeightMap, pose: np.ndarray, memory: list[tuple[np.ndarray,
     ox, oy = pose[0] + c0 * X - s0 * Y, pose[1] + s0 * X + c0 * Y  # odom frame
     walls = np.zeros(hm.shape, bool)
     free = np.zeros(hm.shape, bool)
-    for p_old, old in memory:
+    elev_now = _known_elevation(hm)
+    heights = np.full(hm.shape, np.nan)
+    for p_old, old in memory:  # oldest first: a newer scan's height wins
         c, s = math.cos(p_old[2]), math.sin(p_old[2])
         dx, dy = ox - p_old[0], oy - p_old[1]
         cells = old.xy_to_cell(np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1))
-        ok = old.in_bounds(cells) & unknown
+        inb = old.in_bounds(cells)
+        ok = inb & unknown
         i, j = cells[..., 0][ok], cells[..., 1][ok]
         seen = ~np.asarray(old["unknown"], bool)[i, j]
         walls[ok] |= np.asarray(old["walls"], bool)[i, j] & seen
-        free[ok] |= np.asarray(old["walkable"], bool)[i, j] & seen
+        old_free = np.asarray(old["walkable"], bool)[i, j] & seen
+        free[ok] |= old_free
+        # The old scan's heights on this scan's grid, moved where they match this scan's heights
+        # best and shifted onto this scan's floor.
+        old_z, off = _aligned_heights(elev_now, _known_elevation(old), old, ox - p_old[0], oy - p_old[1], c, s)
+        if off is not None:
+            z = old_z[ok] + off
+            take = old_free & np.isfinite(z)
+            h = heights[ok]
+            h[take] = z[take]
+            heights[ok] = h
     free &= ~walls
     recalled = walls | free
     if not recalled.any():
         return hm
+    heights[~free] = np.nan
     out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | walls,
                          walkable=np.asarray(hm["walkable"], bool) | free,
-                         unknown=unknown_all & ~recalled, recalled=recalled)
+                         unknown=unknown_all & ~recalled, recalled=recalled,
+                         recalled_elevation=heights.astype(np.float32))
     out.meta["recalled_cells"] = int(recalled.sum())
     return out
+
+
+#: Fewest cells two scans must both have measured to carry heights from one to the other.
+HEIGHT_OVERLAP_MIN_CELLS = 10
+
+
+def _known_elevation(hm: HeightMap) -> np.ndarray:
+    """Heights [m] a scan measured on its walkable cells, or recalled there (NaN elsewhere)."""
+    e = np.asarray(hm["elevation"], float)
+    if "unknown" in hm:
+        e = np.where(np.asarray(hm["unknown"], bool), np.nan, e)
+    if "walkable" in hm:
+        e = np.where(np.asarray(hm["walkable"], bool), e, np.nan)
+    if "recalled_elevation" in hm:
+        r = np.asarray(hm["recalled_elevation"], float)
+        e = np.where(np.isfinite(e), e, r)
+    return e
+
+
+#: Recalled heights are moved by up to this much [m], in steps of ``HEIGHT_ALIGN_STEP_M``, to
+#: where they match this scan's heights best: at a stair's first riser the feet slip and one
+#: 0.3 m walk's odometry ran 4.6 cm ahead (stairs.toml seed 0), which put the recalled riser
+#: under the front feet.
+HEIGHT_ALIGN_MAX_M = 0.1
+HEIGHT_ALIGN_STEP_M = 0.025
+#: A move must lower the mean height mismatch by this much per step of it [m] (flat ground matches
+#: equally everywhere: it stays where the odometry put it).
+HEIGHT_ALIGN_PENALTY_M = 0.0005
+
+
+def _aligned_heights(now: np.ndarray, old_elev: np.ndarray, old: HeightMap, dx: np.ndarray, dy: np.ndarray,
+                     c: float, s: float) -> tuple[np.ndarray, float | None]:
+    """An older scan's heights on this scan's grid, moved to match this scan's, and their offset.
+
+    Parameters
+    ----------
+    now : ndarray
+        This scan's measured heights (NaN unknown) [m].
+    old_elev : ndarray
+        The older scan's heights (:func:`_known_elevation`) on its own grid [m].
+    old : HeightMap
+        The older scan (its grid).
+    dx, dy : ndarray
+        Odom-frame offsets of this scan's cell centres from the older scan's pose [m].
+    c, s : float
+        Cosine and sine of the older scan's heading.
+
+    Returns
+    -------
+    heights : ndarray
+        The older heights at this scan's cells (NaN where it had none) [m].
+    offset : float or None
+        What to add to them (:func:`_height_offset`); None: too little overlap to tell.
+    """
+    bx, by = c * dx + s * dy, -s * dx + c * dy  # this scan's cells in the older scan's frame
+    n = int(round(HEIGHT_ALIGN_MAX_M / HEIGHT_ALIGN_STEP_M))
+    best: tuple[float, np.ndarray, float] | None = None
+    for i in range(-n, n + 1):
+        for j in range(-n, n + 1):
+            sx, sy = i * HEIGHT_ALIGN_STEP_M, j * HEIGHT_ALIGN_STEP_M
+            cells = old.xy_to_cell(np.stack([bx + sx, by + sy], axis=-1))
+            inb = old.in_bounds(cells)
+            ii = np.clip(cells[..., 0], 0, old.shape[0] - 1)
+            jj = np.clip(cells[..., 1], 0, old.shape[1] - 1)
+            z = np.where(inb, old_elev[ii, jj], np.nan)
+            off = _height_offset(now, z)
+            if off is None:
+                continue
+            both = np.isfinite(now) & np.isfinite(z)
+            # mean mismatch, each cell's capped (a cell of an obstacle the other scan missed)
+            score = float(np.mean(np.minimum(np.abs(now[both] - z[both] - off), 0.1)))
+            score += HEIGHT_ALIGN_PENALTY_M * max(abs(i), abs(j))
+            if best is None or score < best[0] - 1e-12:
+                best = (score, z, off)
+    if best is None:
+        cells = old.xy_to_cell(np.stack([bx, by], axis=-1))
+        inb = old.in_bounds(cells)
+        ii = np.clip(cells[..., 0], 0, old.shape[0] - 1)
+        jj = np.clip(cells[..., 1], 0, old.shape[1] - 1)
+        return np.where(inb, old_elev[ii, jj], np.nan), None
+    return best[1], best[2]
+
+
+def _height_offset(now: np.ndarray, old: np.ndarray) -> float | None:
+    """What to add to an older scan's heights to put them on this scan's floor [m], or None.
+
+    Each scan's elevation is above the floor plane it detected, and that plane moves between
+    scans (up a step, the tread can become the floor; at a riser the floor fit was 5 cm off), so
+    old heights are shifted by the median difference on the cells both measured.
+    """
+    both = np.isfinite(now) & np.isfinite(old)
+    if int(both.sum()) < HEIGHT_OVERLAP_MIN_CELLS:
+        return None
+    return float(np.median(now[both] - old[both]))
+
+
+#: A path climbs or descends a step where the ground along it changes by at least this much within
+#: ``STEP_SPAN_M`` [m] (a 15 deg ramp changes 1.3 cm per 5 cm cell, a 9 cm riser 9 cm).
+STEP_MIN_RISE_M = 0.04
+STEP_SPAN_M = 0.1
+#: Steps this far [m] beyond the walk's end are crossed square-on already (the front feet reach past
+#: the body centre, and the next walk starts there).
+STEP_LOOKAHEAD_M = 0.25
+
+
+def _ground_heights(hm: HeightMap) -> np.ndarray:
+    """Elevation [m] with the heights recalled from earlier scans where this scan saw none (NaN unknown)."""
+    e = np.asarray(hm["elevation"], float)
+    if "recalled_elevation" in hm:
+        e = np.where(np.isfinite(e), e, np.asarray(hm["recalled_elevation"], float))
+    return e
+
+
+def square_on_path(hm: HeightMap, path: BezierPath, walk_m: float, *,
+                   free_radius_m: float = 0.65) -> BezierPath | None:
+    """A straight path across the first step ``path`` climbs (or descends), square to the step's edge.
+
+    The 8-connected plan heads for the goal, and crossing a riser at 45 deg one front foot climbs
+    while the other walks into the riser (and the plan's path turned by 45 deg right at the
+    first riser of ``stairs.toml``). Where the ground along ``path`` changes by
+    ``STEP_MIN_RISE_M`` within ``STEP_SPAN_M``, less than ``walk_m + STEP_LOOKAHEAD_M`` along
+    it, the edge's normal is the mean height gradient of the map round that spot; the new path
+    runs straight from the robot along it (the walker turns onto it first).
+
+    Parameters
+    ----------
+    hm : HeightMap
+        The map ``path`` was planned on (body frame, robot at the origin): ``elevation``, and
+        optionally ``recalled_elevation``, ``walls``, ``walkable``, ``unknown``.
+    path : BezierPath
+        The planned path.
+    walk_m : float
+        How far the robot walks along it now [m].
+    free_radius_m : float
+        Unknown cells this close to the robot may be crossed (the blind zone) [m].
+
+    Returns
+    -------
+    BezierPath or None
+        The straight path, or None when ``path`` crosses no step in reach, the edge's direction
+        is unclear, it is more than 60 deg off the path, or the straight line meets a wall, a
+        non-walkable or (beyond ``free_radius_m``) an unknown cell.
+    """
+    e = _ground_heights(hm)
+    pts = path.sample(64)
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    reach = walk_m + STEP_LOOKAHEAD_M
+    q = np.arange(0.0, min(reach, s[-1]), 0.025)
+    if q.size < 2:
+        return None
+    xy = np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], -1)
+    cells = hm.xy_to_cell(xy)
+    ok = hm.in_bounds(cells)
+    z = np.full(len(q), np.nan)
+    z[ok] = e[cells[ok, 0], cells[ok, 1]]
+    k_step = None
+    for k in range(len(q)):
+        if not np.isfinite(z[k]):
+            continue
+        ahead = (q > q[k]) & (q <= q[k] + STEP_SPAN_M) & np.isfinite(z)
+        if ahead.any() and np.max(np.abs(z[ahead] - z[k])) >= STEP_MIN_RISE_M:
+            k_step = k
+            break
+    if k_step is None:
+        return None
+    # The edge lies within STEP_SPAN_M past sample k_step: the gradient round its middle.
+    c = xy[k_step] + 0.5 * STEP_SPAN_M * (xy[min(k_step + 1, len(q) - 1)] - xy[k_step]) / max(
+        float(np.hypot(*(xy[min(k_step + 1, len(q) - 1)] - xy[k_step]))), 1e-9)
+    gx, gy = np.gradient(e, hm.resolution)
+    xs, ys = hm.cell_centers()
+    near = np.hypot(xs[:, None] - c[0], ys[None, :] - c[1]) <= 0.15
+    g = np.stack([gx[near], gy[near]], -1)
+    g = g[np.all(np.isfinite(g), axis=1)]
+    mag = np.hypot(g[:, 0], g[:, 1])
+    g = g[mag >= 0.3]  # the riser's cells (a 9 cm step over two cells: ~0.9)
+    if len(g) < 3:
+        return None
+    d = xy[min(k_step + 1, len(q) - 1)] - xy[k_step]
+    # Up or down the step: turn each gradient the way the path goes, then average.
+    g = np.where((g @ d)[:, None] < 0, -g, g)
+    n = g.mean(axis=0)
+    if np.hypot(*n) < 0.5 * np.mean(np.hypot(g[:, 0], g[:, 1])):
+        return None  # the gradients disagree: a corner or noise, no straight edge
+    n = n / np.hypot(*n)
+    if float(n @ d) < math.cos(math.radians(60.0)) * float(np.hypot(*d)):
+        return None
+    length = max(walk_m, float(c @ n)) + STEP_LOOKAHEAD_M + 0.2
+    line = np.arange(0.05, length, 0.025)[:, None] * n[None]
+    lc = hm.xy_to_cell(line)
+    if not hm.in_bounds(lc).all():
+        return None
+    i, j = lc[:, 0], lc[:, 1]
+    bad = np.zeros(len(line), bool)
+    if "walls" in hm:
+        bad |= np.asarray(hm["walls"], bool)[i, j]
+    unknown = np.asarray(hm["unknown"], bool)[i, j] if "unknown" in hm else ~np.isfinite(e[i, j])
+    if "walkable" in hm:
+        bad |= ~np.asarray(hm["walkable"], bool)[i, j] & ~unknown
+    bad |= unknown & (np.hypot(line[:, 0], line[:, 1]) > free_radius_m)
+    if bad.any():
+        return None
+    return BezierPath(np.array([[[0.0, 0.0], 0.5 * length * n, length * n]]), frame=path.frame)
 
 
 #: The seen ground within this distance [m] of a cell next to the blind zone gives its local plane.
@@ -310,6 +534,38 @@ def _slope_down_to_robot(hm: HeightMap, cells: np.ndarray, unknown: np.ndarray, 
     return out
 
 
+def _stepped_up_to(hm: HeightMap, *, max_step_m: float, ground_m: float) -> np.ndarray:
+    """Cells (bool) the robot reaches from its own level over known ground, never stepping more than ``max_step_m``.
+
+    Known ground is this scan's walkable cells and the recalled ones with their heights
+    (``recalled_elevation``); the walk starts on the known cells within ``max_step_m`` of the
+    ground the robot stands on (``ground_m``) near it. Up a flight of stairs the second tread is
+    reached over the first one (recalled: the camera no longer sees it), while a box's top is
+    reached over no step.
+    """
+    from collections import deque
+
+    e = _ground_heights(hm)
+    ok = np.isfinite(e)
+    if "walkable" in hm:
+        ok &= np.asarray(hm["walkable"], bool)
+    xs, ys = hm.cell_centers()
+    seed = ok & (np.abs(e - ground_m) <= max_step_m) & (np.hypot(xs[:, None], ys[None, :]) <= 0.8)
+    out = seed.copy()
+    queue = deque(map(tuple, np.argwhere(seed)))
+    nx, ny = e.shape
+    while queue:
+        i, j = queue.popleft()
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if 0 <= a < nx and 0 <= b < ny and ok[a, b] and not out[a, b] \
+                        and abs(e[a, b] - e[i, j]) <= max_step_m:
+                    out[a, b] = True
+                    queue.append((a, b))
+    return out
+
+
 def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float, ground_m: float = 0.0) -> HeightMap:
     """Walls where a seen cell next to the unseen blind zone stands more than a step above the floor.
 
@@ -321,6 +577,9 @@ def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float, groun
     to the robot's level (:func:`_slope_down_to_robot`), the incline runs on into the blind zone
     (at the foot of ``slope.toml``'s ramp the incline's cells beyond the blind zone, 10-12 cm up,
     were walls and the plan stopped short of the ramp).
+    Nor is a cell the robot reaches over known ground in steps no higher than ``max_step_m``
+    (:func:`_stepped_up_to`, with the heights recalled from earlier scans): the second tread
+    of a stair, with the first one recalled in the blind zone, closed the flight.
 
     Parameters
     ----------
@@ -355,6 +614,8 @@ def blind_zone_walls(hm: HeightMap, *, radius_m: float, max_step_m: float, groun
     high = ring & (np.nan_to_num(elev, nan=0.0) > max_step_m)
     if high.any():
         high &= ~_slope_down_to_robot(hm, high, unknown, max_step_m=max_step_m, ground_m=ground_m)
+    if high.any() and "recalled_elevation" in hm:
+        high &= ~_stepped_up_to(hm, max_step_m=max_step_m, ground_m=ground_m)
     if not high.any():
         return hm
     out = hm.with_layers(walls=np.asarray(hm["walls"], bool) | high,
@@ -495,6 +756,97 @@ class Navigator:
             return 0.0
         stand = float(getattr(self.robot, "body_height_m", 0.0)) + float(getattr(self.robot, "foot_radius_m", 0.0))
         return -float(fz) - stand
+
+    def _climbable_tof(self, hm: HeightMap) -> HeightMap:
+        """``hm`` without the ToF obstacles that are the riser of a step the map shows climbable.
+
+        Judged on the heights this scan and the recalled ones show
+        (:func:`~quadnav.perception.tof.riser_explains`): in front of a stair the first tread is
+        nearer than the camera sees, and only earlier scans measured it.
+        """
+        from quadnav.perception.tof import riser_explains, tof_footprint, tof_reading_used
+        from quadnav.perception.walls import walls_map
+
+        tofs = getattr(self, "_scan_tofs", [])
+        fz = hm.meta.get("floor_z_m")
+        if not tofs or "tof_obstacle" not in hm or not np.asarray(hm["tof_obstacle"]).any() \
+                or fz is None or not math.isfinite(fz):
+            return hm
+        settings = self._perception.settings
+        max_step = float(settings["max_step_m"])
+        fov = float(settings.get("tof_fov_deg", 25.0))
+        e = _ground_heights(hm)
+        ground = self._ground_under_m(hm)
+        tof = np.asarray(hm["tof_obstacle"], bool)
+        keep = np.zeros(hm.shape, bool)
+        clear = np.zeros(hm.shape, bool)
+        for r, T in tofs:
+            if not tof_reading_used(r, min_camera_range_m=self.config.camera.min_depth_m):
+                continue
+            foot = tof_footprint(hm.shape, hm.resolution, hm.origin, float(r.range_m), T, fov_deg=fov) & tof
+            if riser_explains(hm, float(r.range_m), T, elevation=e, floor_z_m=float(fz), ground_m=ground,
+                              max_step_m=max_step, fov_deg=fov):
+                clear |= foot
+            else:
+                keep |= foot
+        clear &= ~keep
+        if not clear.any():
+            return hm
+        self._log("perceive", f"ToF reading(s) explained by the riser of a climbable step: {int(clear.sum())} "
+                  "cell(s) not marked")
+        by_height = walls_map(np.asarray(hm["elevation"]), max_step_m=max_step,
+                              unknown=np.asarray(hm["unknown"], bool))["walls"]
+        walls = np.where(clear, by_height, np.asarray(hm["walls"], bool))
+        seen = np.isfinite(e)
+        walkable = np.where(clear, seen & ~walls, np.asarray(hm["walkable"], bool))
+        unknown = np.where(clear, ~seen & ~walls, np.asarray(hm["unknown"], bool))
+        return hm.with_layers(tof_obstacle=tof & ~clear, walls=walls, walkable=walkable, unknown=unknown)
+
+    def _walk_stop_check(self, hm: HeightMap, path: BezierPath, distance_m: float) -> Callable[[], str]:
+        """The walk's stop check: :meth:`_tof_stop_check`, except for the riser of a step the path climbs.
+
+        When the map shows ``path`` climbing a step (its ground, seen or recalled, rising by at
+        least ``RISER_MIN_RISE_M`` and never by more than the robot's step between samples), a
+        ToF reading whose cone's lowest return could lie on that step's top
+        (:func:`~quadnav.perception.tof.cone_lowest_z`) does not stop the walk: the ToF sees the
+        riser the robot is climbing. Nearer or higher readings still stop it.
+        """
+        from quadnav.perception.tof import RISER_MIN_RISE_M, cone_lowest_z
+
+        fz = hm.meta.get("floor_z_m")
+        tofs = getattr(self, "_scan_tofs", [])
+        if fz is None or not math.isfinite(fz) or not tofs:
+            return self._tof_stop_check
+        pts = path.sample(32)
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        cells = hm.xy_to_cell(pts[s <= distance_m + STEP_LOOKAHEAD_M])
+        cells = cells[hm.in_bounds(cells)]
+        z = _ground_heights(hm)[cells[:, 0], cells[:, 1]]
+        z = z[np.isfinite(z)]
+        ground = self._ground_under_m(hm)
+        max_step = float(self._perception.settings["max_step_m"])
+        if z.size == 0 or np.any(np.abs(np.diff(np.concatenate([[ground], z]))) > max_step) \
+                or float(z.max()) - ground < RISER_MIN_RISE_M:
+            return self._tof_stop_check
+        top_z = float(fz) + float(z.max())  # the step's top in the levelled body frame at the scan
+        # The forward sensor (pan 0) in the levelled body frame at the scan; the body pitches and
+        # rises as it climbs, which lowers the cone's reach relative to the body no more than 2 cm.
+        T_tof = self.robot.tof.T_body_tof(0.0) @ make_transform(rot_y(-math.pi / 2))
+        fov = float(self._perception.settings.get("tof_fov_deg", 25.0))
+        limit = self.config.navigator.tof_stop_m
+
+        def check() -> str:
+            r = self.io.tof.read()
+            if r.status == "ok" and r.range_m < limit:
+                imu = self.io.imu.read()
+                T = make_transform(rpy_to_matrix(imu.roll, imu.pitch, 0.0)) @ T_tof
+                if cone_lowest_z(float(r.range_m), T, fov_deg=fov) > top_z + 0.02:
+                    return "tof"
+            if self._tilt() > math.radians(self.config.navigator.tilt_limit_deg):
+                return "tilt"
+            return ""
+
+        return check
 
     def _remember(self, hm: HeightMap) -> None:
         """Keep this scan's walls and walkable cells with the pose they were seen from."""
@@ -821,6 +1173,7 @@ class Navigator:
         tof = [(r, self.robot.tof.T_body_tof(a) @ beam_x) for r, a in getattr(self, "_tof_views", [])
                if r.status == "ok"]
         imu = self.io.imu.read()  # levels the map and de-rolls each view (v-disparity needs no roll)
+        self._scan_tofs = [(r, make_transform(rpy_to_matrix(imu.roll, imu.pitch, 0.0)) @ T) for r, T in tof]
         t0 = time.perf_counter()
         res = self._perception(frames, tof=tof or None, roll_rad=imu.roll, pitch_rad=imu.pitch)
         rec.vision_ms = (time.perf_counter() - t0) * 1e3
@@ -967,7 +1320,10 @@ class Navigator:
 
         if nav.memory_scans > 0:
             hm = self._recall(hm)
-            rec.heightmap = hm
+        # (before it is remembered: a riser kept as a ToF wall would be recalled into the blind zone)
+        hm = self._climbable_tof(hm)
+        rec.heightmap = hm
+        if nav.memory_scans > 0:
             self._remember(hm)
         self._odom_map.update(hm, self.pose)
 
@@ -1039,8 +1395,15 @@ class Navigator:
             # Near the goal: walk to it rather than a fraction of the way.
             if np.hypot(*rec.goal_body) <= nav.max_walk_m and np.allclose(rec.goal_body, rec.target_body):
                 to_walk = min(length, nav.max_walk_m)
+        path = pp.bezier
+        square = square_on_path(hm, path, to_walk, free_radius_m=nav.blind_zone_radius_m)
+        if square is not None:
+            path = square
+            d = square.evaluate(1.0)[0]
+            self._log("plan", "crossing a step square-on: straight along "
+                      f"{math.degrees(math.atan2(d[1], d[0])):+.0f} deg")
         aim = getattr(self.io.walker, "aim_turn_rad", None)
-        made = self._make_turn_room(aim(pp.bezier), hm) if aim is not None else ""
+        made = self._make_turn_room(aim(path), hm) if aim is not None else ""
         if made:
             if made == "backed":
                 self._log("safety", "backed up to turn onto the path clear of an obstacle; re-scanning")
@@ -1048,7 +1411,8 @@ class Navigator:
             return rec
         try:
             t_move = self.io.clock.now()
-            wr = self.io.walker.walk(pp.bezier, distance_m=to_walk, heightmap=hm, stop_check=self._tof_stop_check)
+            wr = self.io.walker.walk(path, distance_m=to_walk, heightmap=hm,
+                                     stop_check=self._walk_stop_check(hm, path, to_walk))
         except QuadnavError as exc:
             # A curve the gait cannot take (cusp, unreachable foothold): stand, re-plan next cycle.
             self._log("warning", f"gait could not walk this path: {exc}")
@@ -1133,6 +1497,12 @@ class Navigator:
         if not self._wide_scan:
             self._wide_scan = True
             self._log("recover", "sweeping wider (+-80 deg) on the next scan")
+            return
+        if self._uneven_near():
+            # Tilted, or on uneven ground (a stair's tread with the rear feet below): a spot turn
+            # there kicked the riser and tipped the robot over (stairs.toml). Look again instead.
+            self._log("recover", "not turning to look round: the ground here is not flat; scanning again")
+            self.io.walker.stand(0.2)
             return
         angle = self._unexplored_bearing(rec.heightmap)
         if self._recover_sign and abs(angle) >= math.pi / 2 - 1e-6:

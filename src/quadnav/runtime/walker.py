@@ -18,7 +18,7 @@ from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
 from quadnav.gait.kinematics import leg_fk, pose_rotation
-from quadnav.gait.terrain import as_terrain, fill_unseen
+from quadnav.gait.terrain import Terrain, as_terrain, fill_unseen
 from quadnav.runtime.navigator import WalkResult, _ground_varies, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -52,8 +52,8 @@ def _start_at_body(path: BezierPath) -> BezierPath:
     return BezierPath(cp, frame=path.frame)
 
 
-def _rotated_terrain(hm: HeightMap, angle: float) -> Callable[[np.ndarray], np.ndarray]:
-    """Height lookup in a frame turned by ``angle`` from the map's frame."""
+def _rotated_terrain(hm: HeightMap, angle: float) -> Terrain:
+    """Height lookup in a frame turned by ``angle`` from the map's frame (with the map's cell size)."""
     lookup = as_terrain(hm)
     c, s = math.cos(angle), math.sin(angle)
     R = np.array([[c, -s], [s, c]])
@@ -61,7 +61,46 @@ def _rotated_terrain(hm: HeightMap, angle: float) -> Callable[[np.ndarray], np.n
     def height(xy: np.ndarray) -> np.ndarray:
         return lookup.height(np.asarray(xy, float) @ R.T)
 
-    return height
+    def edge(xy: np.ndarray) -> np.ndarray:
+        return lookup._edge_fn(np.asarray(xy, float) @ R.T)
+
+    return Terrain(height, name="height map (turned)", resolution_m=hm.resolution, edge_fn=edge)
+
+
+#: Reach radius [m] of rough walks across a step's edge: the map cells round the edge no foot may
+#: stand on (:func:`quadnav.gait.terrain.edge_cells`, plus the foot's margin) span 11-19 cm, more than
+#: the rough preset's stride (2 x 0.9 x 5.5 cm), and a foot with no flat spot in reach was put on the
+#: riser (``stairs.toml``: it met the riser and the robot fell); the legs reach 9.7 cm at the nominal
+#: body height.
+STEP_REACH_RADIUS_M = 0.08
+
+
+def _crosses_step(terrain: Any, path: BezierPath, distance_m: float, *, lookahead_m: float = 0.3,
+                  half_width_m: float = 0.12) -> bool:
+    """Whether the walkable ground along the first ``distance_m + lookahead_m`` of ``path`` has a step's edge.
+
+    ``terrain`` is a :class:`~quadnav.types.HeightMap` (its edge cells,
+    :func:`~quadnav.gait.terrain.edge_cells`, that are walkable) or a
+    :class:`~quadnav.gait.terrain.Terrain` with an edge lookup; the corridor is ``half_width_m``
+    to each side of the path (the feet).
+    """
+    ter = as_terrain(terrain) if isinstance(terrain, HeightMap) else terrain
+    if not isinstance(ter, Terrain) or ter._edge_fn is None:
+        return False
+    pts = path.sample(32)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    pts = pts[s <= distance_m + lookahead_m]
+    if len(pts) < 2:
+        return False
+    d = np.gradient(pts, axis=0)
+    n = np.stack([-d[:, 1], d[:, 0]], -1) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+    q = np.concatenate([pts + k * half_width_m * n for k in (-1.0, -0.5, 0.0, 0.5, 1.0)])
+    edge = np.asarray(ter._edge_fn(q), bool)
+    if isinstance(terrain, HeightMap) and "walkable" in terrain and edge.any():
+        c = terrain.xy_to_cell(q[edge])
+        ok = terrain.in_bounds(c)
+        return bool(np.asarray(terrain["walkable"], bool)[c[ok, 0], c[ok, 1]].any())
+    return bool(edge.any())
 
 
 class GaitWalker:
@@ -324,12 +363,21 @@ class GaitWalker:
     def _gait_terrain(self, hm: HeightMap | None, yaw: float = 0.0) -> HeightMap | None:
         """``hm`` with its unseen cells round the robot filled for the gait (``unseen_fill_radius_m``).
 
+        Cells with a ``recalled_elevation`` (heights earlier scans measured) take that first.
+
         The ground points are the feet: measured joint angles and IMU roll/pitch give them in
         the levelled body frame, the map's ``floor_z_m`` turns their height into the map's
         elevation; ``yaw`` [rad] is how far the body has turned since the map was made.
         """
         self._terrain_tilt_rad = None
-        if hm is None or "elevation" not in hm or self.unseen_fill_radius_m <= 0:
+        if hm is None or "elevation" not in hm:
+            return hm
+        if "recalled_elevation" in hm:
+            # Heights earlier scans saw where this one saw nothing (Navigator's recall_scans):
+            # measured ground beats interpolating across the blind zone (a ramp over a riser).
+            e = np.asarray(hm["elevation"])
+            hm = hm.with_layers(elevation=np.where(np.isfinite(e), e, hm["recalled_elevation"]).astype(e.dtype))
+        if self.unseen_fill_radius_m <= 0:
             return hm
         pts = None
         fz = hm.meta.get("floor_z_m")
@@ -391,13 +439,17 @@ class GaitWalker:
             return None
 
     def _plan_from(self, path: BezierPath, gait: str, start: GaitState | None, **kwargs: Any) -> Any:
-        """``plan_gait`` from ``start``; from the nominal stance when that start cannot be planned."""
+        """``plan_gait`` from ``start``; from the nominal stance when that start cannot be planned.
+
+        ``kwargs`` go to ``plan_gait`` and replace the gait's configured parameters.
+        """
+        kw = self._gait_kwargs(gait) | kwargs
         try:
-            return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), initial_state=start, **kwargs)
+            return plan_gait(path, self.profile, gait=gait, initial_state=start, **kw)
         except QuadnavError:
             if start is None:
                 raise
-            return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), **kwargs)
+            return plan_gait(path, self.profile, gait=gait, **kw)
 
     def aim_turn_rad(self, path: BezierPath) -> float:
         """The spot turn [rad] (positive = left) :meth:`walk` makes before walking ``path``, or 0.
@@ -445,14 +497,13 @@ class GaitWalker:
             # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
             terrain = _rotated_terrain(ground, total[2]) if abs(total[2]) > 1e-6 else ground
         try:
-            plan = self._plan_from(path, gait, self._measured_start(terrain=terrain), terrain=terrain,
-                                   stop_distance_m=min(distance_m, path.length_m), end_stance=True)
-        except QuadnavError:
-            if gait != "rough" or heightmap is None:
+            plan = self._plan_walk(path, gait, terrain, self._measured_start(terrain=terrain),
+                                   min(distance_m, path.length_m))
+        except QuadnavError as exc:
+            if abs(total[2]) < 1e-9 and np.hypot(*total[:2]) < 1e-9:
                 raise
-            # No safe terrain foothold: the flat-ground plan is the next best thing.
-            plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait),
-                             stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+            # Turned already: report the turn (the caller's odometry needs it), and why it stopped.
+            return WalkResult(total, dist_total, f"no plan: {exc}", tilt_max, {"gait": "turn"})
         res, why, settle = self._run(plan, stop_check, gait)
         delta, dist, tilt = self._delta(res, settle)
         # The walk's delta is in the rotated frame if we turned first; compose in order.
@@ -461,6 +512,54 @@ class GaitWalker:
                           {"gait": gait, "ik_clipped_ticks": res.ik_clipped_ticks, "aim_rad": heading,
                            "planned_m": distance_m, "plan_s": plan.duration_s,
                            "servo_stats": res.servo_stats})
+
+    def _plan_walk(self, path: BezierPath, gait: str, terrain: Any, start: GaitState | None,
+                   distance_m: float) -> Any:
+        """The walk's plan: from the measured posture ``start``, else the nominal stance.
+
+        On a terrain map a plan that cannot be made for ``distance_m`` is tried for half of it
+        (at least 0.1 m). A rough walk across a step's edge (:func:`_crosses_step`) takes strides of
+        ``STEP_REACH_RADIUS_M``. There is no fall-back to a flat-ground plan there: walking blind onto
+        the step the map shows (a riser in front of the feet) tipped the robot over backwards
+        at the first riser of ``stairs.toml`` (the body and feet hit the riser).
+
+        Parameters
+        ----------
+        path : BezierPath
+            Body frame at the start.
+        gait : str
+        terrain : HeightMap or callable or None
+            The map in the path's frame (None: flat ground).
+        start : GaitState or None
+            Measured posture.
+        distance_m : float
+            How far to walk [m].
+
+        Returns
+        -------
+        PlannedGait
+
+        Raises
+        ------
+        QuadnavError
+            No plan from either start (or for the shorter distance).
+        """
+        lengths = [distance_m]
+        if terrain is not None and distance_m > 0.2:
+            lengths.append(max(0.1, 0.5 * distance_m))
+        extra: dict[str, Any] = {}
+        if gait == "rough" and terrain is not None and _crosses_step(terrain, path, distance_m):
+            extra["reach_radius_m"] = max(STEP_REACH_RADIUS_M,
+                                          float(self._gait_kwargs(gait).get("reach_radius_m") or 0.0))
+        err: QuadnavError | None = None
+        for d in lengths:
+            try:
+                return self._plan_from(path, gait, start, terrain=terrain, stop_distance_m=d, end_stance=True,
+                                       **extra)
+            except QuadnavError as exc:
+                err = exc
+        assert err is not None
+        raise err
 
     def back_up(self, distance_m: float, *, stop_check: Callable[[], str],
                 heightmap: HeightMap | None = None) -> WalkResult:
