@@ -141,8 +141,9 @@ FOOTHOLD_WIDE_SEARCH_M = 0.1
 #: On a height map a swing clears the highest terrain within this many cells of its path (besides
 #: the foot's own radius): the map smooths a riser into a ramp about one cell (5 cm) wide, and the
 #: true edge can be anywhere on it; clearing only the ramp, a front foot swinging onto the first
-#: tread of ``stairs.toml`` met the riser 3 cm below its edge. (Exact terrain: no margin.)
-SWING_EDGE_MARGIN_CELLS = 0.8
+#: tread of ``stairs.toml`` met the riser 3 cm below its edge; with 0.8 cells the rear legs' swings
+#: up the riser asked the hips 13-20 deg past their limits. (Exact terrain: no margin.)
+SWING_EDGE_MARGIN_CELLS = 0.5
 #: On uneven footholds no leg is stretched more than this beyond the nominal body height [m].
 MAX_EXTRA_EXTENSION_M = 0.02
 #: Static gaits: the body-shift knots keep the centre of mass this far inside each support triangle

@@ -114,8 +114,10 @@ EDGE_MARGIN_M = 0.02
 EDGE_MIN_DROP_M = 0.03
 
 
-def edge_cells(hm: HeightMap, min_drop_m: float = EDGE_MIN_DROP_M) -> np.ndarray:
-    """Cells (bool) of ``hm``'s ``elevation`` with an 8-neighbour at least ``min_drop_m`` lower.
+def edge_cells(hm: HeightMap, min_drop_m: float = EDGE_MIN_DROP_M, reach_cells: int = 1) -> np.ndarray:
+    """Cells (bool) of ``hm``'s ``elevation`` with a neighbour at least ``min_drop_m`` lower.
+
+    Neighbours are the cells up to ``reach_cells`` away (1: the 8-neighbours).
 
     A height map's cell holds the highest point seen in it, so the cell a step's edge falls in
     reads as the top of the step (or, partly seen, as something between): the edge lies anywhere
@@ -125,13 +127,14 @@ def edge_cells(hm: HeightMap, min_drop_m: float = EDGE_MIN_DROP_M) -> np.ndarray
     disc off these cells.
     """
     e = np.asarray(hm["elevation"], dtype=np.float64)
-    pad = np.pad(e, 1, constant_values=np.nan)
+    k = int(reach_cells)
+    pad = np.pad(e, k, constant_values=np.nan)
     nx, ny = e.shape
     low = np.full(e.shape, np.inf)
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
+    for di in range(-k, k + 1):
+        for dj in range(-k, k + 1):
             if di or dj:
-                nb = pad[1 + di:1 + di + nx, 1 + dj:1 + dj + ny]
+                nb = pad[k + di:k + di + nx, k + dj:k + dj + ny]
                 low = np.fmin(low, np.where(np.isfinite(nb), nb, np.inf))
     with np.errstate(invalid="ignore"):
         return np.isfinite(e) & (e - low >= min_drop_m)

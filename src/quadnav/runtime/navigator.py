@@ -56,7 +56,7 @@ from quadnav.runtime.turn_room import (
 from quadnav.types import BezierPath, DepthFrame, HeightMap, PlanStatus
 
 __all__ = ["NavState", "NavStatus", "RobotIO", "Walker", "WalkResult", "CycleRecord", "Navigator", "recall_scans",
-           "blind_zone_walls", "square_on_path"]
+           "blind_zone_walls", "square_on_path", "straight_path"]
 
 
 class NavState(enum.StrEnum):
@@ -401,6 +401,13 @@ STEP_SPAN_M = 0.1
 STEP_LOOKAHEAD_M = 0.25
 
 
+#: A step's edge drops by at least this much within two map cells [m] (:meth:`Navigator._near_step`).
+STEP_EDGE_DROP_M = 0.06
+#: Where a step's edge makes spot turns unsafe (x from, x to, |y| up to [m], body frame): under the
+#: body and the legs.
+STEP_FOOTPRINT_BOX_M = (-0.3, 0.3, 0.2)
+
+
 def _ground_heights(hm: HeightMap) -> np.ndarray:
     """Elevation [m] with the heights recalled from earlier scans where this scan saw none (NaN unknown)."""
     e = np.asarray(hm["elevation"], float)
@@ -484,7 +491,19 @@ def square_on_path(hm: HeightMap, path: BezierPath, walk_m: float, *,
     if float(n @ d) < math.cos(math.radians(60.0)) * float(np.hypot(*d)):
         return None
     length = max(walk_m, float(c @ n)) + STEP_LOOKAHEAD_M + 0.2
-    line = np.arange(0.05, length, 0.025)[:, None] * n[None]
+    return straight_path(hm, n, length, free_radius_m=free_radius_m, frame=path.frame)
+
+
+def straight_path(hm: HeightMap, direction: np.ndarray, length_m: float, *, free_radius_m: float = 0.65,
+                  frame: str = "body") -> BezierPath | None:
+    """A straight path from the robot along ``direction`` for ``length_m``, or None where it is not free.
+
+    Not free: a wall, a seen cell that is not walkable, or an unknown cell farther than
+    ``free_radius_m`` from the robot (nearer ones are the camera's blind zone) on the line.
+    """
+    n = np.asarray(direction, dtype=np.float64).reshape(2)
+    n = n / max(float(np.hypot(*n)), 1e-12)
+    line = np.arange(0.05, length_m, 0.025)[:, None] * n[None]
     lc = hm.xy_to_cell(line)
     if not hm.in_bounds(lc).all():
         return None
@@ -492,13 +511,13 @@ def square_on_path(hm: HeightMap, path: BezierPath, walk_m: float, *,
     bad = np.zeros(len(line), bool)
     if "walls" in hm:
         bad |= np.asarray(hm["walls"], bool)[i, j]
-    unknown = np.asarray(hm["unknown"], bool)[i, j] if "unknown" in hm else ~np.isfinite(e[i, j])
+    unknown = np.asarray(hm["unknown"], bool)[i, j] if "unknown" in hm else ~np.isfinite(_ground_heights(hm)[i, j])
     if "walkable" in hm:
         bad |= ~np.asarray(hm["walkable"], bool)[i, j] & ~unknown
     bad |= unknown & (np.hypot(line[:, 0], line[:, 1]) > free_radius_m)
     if bad.any():
         return None
-    return BezierPath(np.array([[[0.0, 0.0], 0.5 * length * n, length * n]]), frame=path.frame)
+    return BezierPath(np.array([[[0.0, 0.0], 0.5 * length_m * n, length_m * n]]), frame=frame)
 
 
 #: The seen ground within this distance [m] of a cell next to the blind zone gives its local plane.
@@ -748,6 +767,24 @@ class Navigator:
         return _ground_varies(hm, _to_body(pose_k, self.pose[:2]), radius_m=radius_m,
                               threshold_m=nav.blind_turn_uneven_m, walkable_only=True)
 
+    def _near_step(self, hm: HeightMap | None) -> bool:
+        """Whether a step's edge lies under the robot's footprint in ``hm`` (this scan's heights and the recalled ones).
+
+        An edge: ground dropping by ``STEP_EDGE_DROP_M`` within two cells
+        (:func:`~quadnav.gait.terrain.edge_cells`), in ``STEP_FOOTPRINT_BOX_M`` round the robot.
+        A uniform slope has none (15 deg: 3.8 cm over two diagonal cells): turning on one works.
+        """
+        from quadnav.gait.terrain import edge_cells
+
+        if hm is None or "elevation" not in hm:
+            return False
+        e = _ground_heights(hm)
+        xs, ys = hm.cell_centers()
+        x0, x1, w = STEP_FOOTPRINT_BOX_M
+        box = (xs[:, None] >= x0) & (xs[:, None] <= x1) & (np.abs(ys[None, :]) <= w)
+        edges = edge_cells(hm.with_layers(elevation=e.astype(np.float32)), min_drop_m=STEP_EDGE_DROP_M, reach_cells=2)
+        return bool(np.any(edges & box))
+
     def _ground_under_m(self, hm: HeightMap) -> float:
         """Elevation [m] of the ground under the robot in ``hm``: the map's floor lies ``floor_z_m``
         below the body, the feet the nominal standing height (0 without a floor height)."""
@@ -777,6 +814,12 @@ class Navigator:
         fov = float(settings.get("tof_fov_deg", 25.0))
         e = _ground_heights(hm)
         ground = self._ground_under_m(hm)
+        # The step the ToF sees is climbed from the front feet's ground (on a stair, a tread
+        # above the rear feet's): the known ground under them, when there is any.
+        xs, ys = hm.cell_centers()
+        front = (xs[:, None] >= 0.05) & (xs[:, None] <= 0.2) & (np.abs(ys[None, :]) <= 0.12) & np.isfinite(e)
+        if front.sum() >= 3:
+            ground = max(ground, float(np.median(e[front])))
         tof = np.asarray(hm["tof_obstacle"], bool)
         keep = np.zeros(hm.shape, bool)
         clear = np.zeros(hm.shape, bool)
@@ -1403,6 +1446,19 @@ class Navigator:
             self._log("plan", "crossing a step square-on: straight along "
                       f"{math.degrees(math.atan2(d[1], d[0])):+.0f} deg")
         aim = getattr(self.io.walker, "aim_turn_rad", None)
+        if aim is not None and aim(path) != 0.0 and self._near_step(hm):
+            # Straddling a step's edge: a spot turn onto the path tipped the robot over on
+            # stairs.toml's steps. Walk on straight ahead if that is free; else stand and look again.
+            ahead = straight_path(hm, np.array([1.0, 0.0]), to_walk + STEP_LOOKAHEAD_M + 0.2,
+                                  free_radius_m=nav.blind_zone_radius_m, frame=path.frame)
+            if ahead is None:
+                self._log("plan", "not turning onto the path next to a step's edge, and straight ahead is not "
+                          "free; scanning again")
+                self.io.walker.stand(0.2)
+                self._emit(rec)
+                return rec
+            self._log("plan", "next to a step's edge: walking straight ahead instead of turning onto the path")
+            path = ahead
         made = self._make_turn_room(aim(path), hm) if aim is not None else ""
         if made:
             if made == "backed":
@@ -1498,10 +1554,10 @@ class Navigator:
             self._wide_scan = True
             self._log("recover", "sweeping wider (+-80 deg) on the next scan")
             return
-        if self._uneven_near():
-            # Tilted, or on uneven ground (a stair's tread with the rear feet below): a spot turn
+        if self._near_step(rec.heightmap):
+            # Standing at a step's edge (on a stair's tread with the rear feet below): a spot turn
             # there kicked the riser and tipped the robot over (stairs.toml). Look again instead.
-            self._log("recover", "not turning to look round: the ground here is not flat; scanning again")
+            self._log("recover", "not turning to look round next to a step's edge; scanning again")
             self.io.walker.stand(0.2)
             return
         angle = self._unexplored_bearing(rec.heightmap)

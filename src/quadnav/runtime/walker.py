@@ -18,7 +18,7 @@ from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
 from quadnav.gait.kinematics import leg_fk, pose_rotation
-from quadnav.gait.terrain import Terrain, as_terrain, fill_unseen
+from quadnav.gait.terrain import Terrain, as_terrain, edge_cells, fill_unseen
 from quadnav.runtime.navigator import WalkResult, _ground_varies, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -67,6 +67,12 @@ def _rotated_terrain(hm: HeightMap, angle: float) -> Terrain:
     return Terrain(height, name="height map (turned)", resolution_m=hm.resolution, edge_fn=edge)
 
 
+#: Recalled heights go into the gait's terrain when they show a step's edge in this box round
+#: the robot (x from, x to, |y| up to [m], body frame): under and just ahead of the feet.
+RECALLED_EDGE_BOX_M = (-0.25, 0.5, 0.2)
+#: ... where they drop by at least this much within two cells [m] (a 9 cm riser; a 15 deg ramp drops
+#: 3.8 cm over two diagonal cells, and its recalled noise made "steps" of 3 cm on slope.toml).
+RECALLED_STEP_DROP_M = 0.06
 #: Reach radius [m] of rough walks across a step's edge: the map cells round the edge no foot may
 #: stand on (:func:`quadnav.gait.terrain.edge_cells`, plus the foot's margin) span 11-19 cm, more than
 #: the rough preset's stride (2 x 0.9 x 5.5 cm), and a foot with no flat spot in reach was put on the
@@ -219,6 +225,12 @@ class GaitWalker:
             return "rough"
         if hm is None or "elevation" not in hm:
             return "crawl"
+        xs, ys = hm.cell_centers()
+        box = (xs[:, None] >= -0.3) & (xs[:, None] <= 0.3) & (np.abs(ys[None, :]) <= 0.2)
+        if np.any(edge_cells(hm, min_drop_m=RECALLED_STEP_DROP_M, reach_cells=2) & box):
+            # A step's edge under the robot (the rear feet just up a stair's last riser): a flat
+            # crawl plan from there tipped the robot back down the stairs (stairs.toml).
+            return "rough"
         pts = path.sample(24)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         pts = pts[s <= distance_m + 0.5]  # look past the walk: do not step onto a ramp in the crawl
@@ -373,10 +385,21 @@ class GaitWalker:
         if hm is None or "elevation" not in hm:
             return hm
         if "recalled_elevation" in hm:
-            # Heights earlier scans saw where this one saw nothing (Navigator's recall_scans):
-            # measured ground beats interpolating across the blind zone (a ramp over a riser).
+            # Heights earlier scans saw where this one saw nothing (Navigator's recall_scans), where
+            # they show a step's edge: interpolating across the blind zone makes a ramp of a riser,
+            # with footholds half way up it. Elsewhere the interpolation from the feet and this
+            # scan is kept: the odometry places old heights less well (on slope.toml's ramp the
+            # feet slip back ~20 % and the recalled incline tipped the robot at the crest).
             e = np.asarray(hm["elevation"])
-            hm = hm.with_layers(elevation=np.where(np.isfinite(e), e, hm["recalled_elevation"]).astype(e.dtype))
+            rec = np.asarray(hm["recalled_elevation"])
+            merged = hm.with_layers(elevation=np.where(np.isfinite(e), e, rec).astype(e.dtype))
+            xs, ys = hm.cell_centers()
+            ahead = ((xs[:, None] >= RECALLED_EDGE_BOX_M[0]) & (xs[:, None] <= RECALLED_EDGE_BOX_M[1])
+                     & (np.abs(ys[None, :]) <= RECALLED_EDGE_BOX_M[2]))
+            # (edges of the recalled heights alone: where they meet this scan's, offsets make seams)
+            step = edge_cells(hm.with_layers(elevation=rec), min_drop_m=RECALLED_STEP_DROP_M, reach_cells=2)
+            if np.any(step & ~np.isfinite(e) & ahead):
+                hm = merged
         if self.unseen_fill_radius_m <= 0:
             return hm
         pts = None
