@@ -129,7 +129,8 @@ _AT_NOMINAL_M = 0.005  # feet closer than this to their target do not step in pl
 MAX_BODY_PITCH_DEG = 15.0
 #: Least height of the swinging foot sphere above the terrain under it (rough terrain) [m].
 SWING_CLEARANCE_M = 0.01
-#: On terrain, a foot target the legs cannot quite reach (a foot swinging up a stair right in front
+#: On a map of steps (:func:`quadnav.gait.terrain.stepped_terrain`), a foot target the legs cannot
+#: quite reach (a foot swinging up a stair right in front
 #: of the riser, with the body shifted sideways over the support triangle, needs the abduction a few
 #: degrees past its limit) is clipped to the workspace when the clipped foot stays this close to it;
 #: further out the plan is refused (:class:`Unreachable`) as on flat ground, where nothing is clipped [m].
@@ -138,7 +139,7 @@ TERRAIN_IK_TOLERANCE_M = 0.02
 #: region, ``0.9 reach_radius_m``), the search is repeated this far from the desired spot before a
 #: foot is put on an uneven spot (a step edge) [m].
 FOOTHOLD_WIDE_SEARCH_M = 0.1
-#: On a height map a swing clears the highest terrain within this many cells of its path (besides
+#: On a map of steps a swing clears the highest terrain within this many cells of its path (besides
 #: the foot's own radius): the map smooths a riser into a ramp about one cell (5 cm) wide, and the
 #: true edge can be anywhere on it; clearing only the ramp, a front foot swinging onto the first
 #: tread of ``stairs.toml`` met the riser 3 cm below its edge; with 0.8 cells the rear legs' swings
@@ -666,7 +667,8 @@ class _Planner:
         phi = np.linspace(0.0, 1.0, 101)
         d = p1[:2] - p0[:2]
         n = np.linalg.norm(d)
-        margin = SWING_EDGE_MARGIN_CELLS * (self.terrain.resolution_m or 0.0)
+        steps = self.terrain._edge_fn is not None  # a map of steps (terrain.stepped_terrain)
+        margin = SWING_EDGE_MARGIN_CELLS * (self.terrain.resolution_m or 0.0) if steps else 0.0
         ahead = d / n * (self.fr + margin) if n > 1e-9 else np.zeros(2)
         a_max = self.p.swing_lift_fraction
         fracs = [0.0] + [a for a in (0.05, 0.1, 0.15, 0.2, 0.25, 0.3) if a <= a_max + 1e-12]
@@ -1278,8 +1280,9 @@ def _plan(track: _Track, profile: Any, p: GaitPreset, *, gait: str, control_hz: 
     body[:, 5] = gyaw + yaw_off
 
     feet_body = feet_world_to_body(feet, body)
+    stepped = terrain is not None and terrain._edge_fn is not None
     q, ik_clipped, ik_clip_max = _joint_targets(profile, feet_body, gait=gait, control_hz=control_hz,
-                                                 tolerance_m=TERRAIN_IK_TOLERANCE_M if terrain is not None else 0.0)
+                                                 tolerance_m=TERRAIN_IK_TOLERANCE_M if stepped else 0.0)
 
     ref0 = _initial_ref(steps, state.reference_leg) if state.standing else state.reference_leg
     ref_t = _reference_timeline(steps, t, ref0)

@@ -25,7 +25,7 @@ from quadnav.errors import InvalidInput, Unreachable
 from quadnav.types import HeightMap
 
 __all__ = ["Terrain", "as_terrain", "FootholdChoice", "choose_foothold", "flat_terrain", "fill_unseen",
-           "edge_cells", "EDGE_MARGIN_M", "EDGE_MIN_DROP_M"]
+           "edge_cells", "stepped_terrain", "EDGE_MARGIN_M", "EDGE_MIN_DROP_M"]
 
 HeightFn = Callable[[np.ndarray], np.ndarray]
 
@@ -260,6 +260,17 @@ def fill_unseen(hm: HeightMap, points_xyz: np.ndarray | None = None, *, radius_m
     return out
 
 
+def stepped_terrain(hm: HeightMap) -> Terrain:
+    """:func:`as_terrain` of a height map of steps: its footholds keep off the :func:`edge_cells`.
+
+    (A plain height map's terrain has no edge lookup: on a ramp the cells' noise makes a few
+    "edges", and the footholds of slope.toml's climb moved off them.)
+    """
+    ter = as_terrain(hm)
+    return Terrain(ter._fn, name="height map (steps)", resolution_m=hm.resolution,
+                   edge_fn=_cell_lookup(hm, edge_cells(hm)))
+
+
 def as_terrain(terrain: HeightMap | HeightFn | Terrain | None, *, frame: str | None = None) -> Terrain | None:
     """Wrap a height map or a height function as a :class:`Terrain` (None stays None).
 
@@ -276,8 +287,7 @@ def as_terrain(terrain: HeightMap | HeightFn | Terrain | None, *, frame: str | N
             raise InvalidInput(f"terrain height map has no 'elevation' layer; it has {sorted(terrain.layers)}")
         if frame is not None and terrain.frame != frame:
             raise InvalidInput(f"terrain height map is in frame {terrain.frame!r} but the path is in {frame!r}")
-        return Terrain(_heightmap_fn(terrain), name="height map", resolution_m=terrain.resolution,
-                       edge_fn=_cell_lookup(terrain, edge_cells(terrain)))
+        return Terrain(_heightmap_fn(terrain), name="height map", resolution_m=terrain.resolution)
     if callable(terrain):
         return Terrain(terrain, name="terrain function")
     raise InvalidInput(f"terrain must be a HeightMap or a callable height(xy) -> z, got {type(terrain).__name__}")

@@ -18,7 +18,7 @@ from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
 from quadnav.gait.kinematics import leg_fk, pose_rotation
-from quadnav.gait.terrain import Terrain, as_terrain, edge_cells, fill_unseen
+from quadnav.gait.terrain import Terrain, as_terrain, edge_cells, fill_unseen, stepped_terrain
 from quadnav.runtime.navigator import WalkResult, _ground_varies, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -52,9 +52,10 @@ def _start_at_body(path: BezierPath) -> BezierPath:
     return BezierPath(cp, frame=path.frame)
 
 
-def _rotated_terrain(hm: HeightMap, angle: float) -> Terrain:
-    """Height lookup in a frame turned by ``angle`` from the map's frame (with the map's cell size)."""
-    lookup = as_terrain(hm)
+def _rotated_terrain(hm: HeightMap, angle: float, *, steps: bool = False) -> Terrain:
+    """Height lookup in a frame turned by ``angle`` from the map's frame (with the map's cell size;
+    ``steps``: and its edge cells, :func:`~quadnav.gait.terrain.stepped_terrain`)."""
+    lookup = stepped_terrain(hm) if steps else as_terrain(hm)
     c, s = math.cos(angle), math.sin(angle)
     R = np.array([[c, -s], [s, c]])
 
@@ -64,15 +65,15 @@ def _rotated_terrain(hm: HeightMap, angle: float) -> Terrain:
     def edge(xy: np.ndarray) -> np.ndarray:
         return lookup._edge_fn(np.asarray(xy, float) @ R.T)
 
-    return Terrain(height, name="height map (turned)", resolution_m=hm.resolution, edge_fn=edge)
+    return Terrain(height, name="height map (turned)", resolution_m=hm.resolution, edge_fn=edge if steps else None)
 
 
 #: Recalled heights go into the gait's terrain when they show a step's edge in this box round
 #: the robot (x from, x to, |y| up to [m], body frame): under and just ahead of the feet.
 RECALLED_EDGE_BOX_M = (-0.25, 0.5, 0.2)
-#: ... where they drop by at least this much within two cells [m] (a 9 cm riser; a 15 deg ramp drops
-#: 3.8 cm over two diagonal cells, and its recalled noise made "steps" of 3 cm on slope.toml).
-RECALLED_STEP_DROP_M = 0.06
+#: A step: the ground drops by at least this much within two cells [m] (a 9 cm riser; a 15 deg ramp
+#: drops 3.8 cm over two diagonal cells, and its noise made "steps" of 3 cm on slope.toml).
+STEP_DROP_M = 0.06
 #: Reach radius [m] of rough walks across a step's edge: the map cells round the edge no foot may
 #: stand on (:func:`quadnav.gait.terrain.edge_cells`, plus the foot's margin) span 11-19 cm, more than
 #: the rough preset's stride (2 x 0.9 x 5.5 cm), and a foot with no flat spot in reach was put on the
@@ -81,17 +82,15 @@ RECALLED_STEP_DROP_M = 0.06
 STEP_REACH_RADIUS_M = 0.08
 
 
-def _crosses_step(terrain: Any, path: BezierPath, distance_m: float, *, lookahead_m: float = 0.3,
+def _crosses_step(hm: HeightMap, path: BezierPath, distance_m: float, *, lookahead_m: float = 0.3,
                   half_width_m: float = 0.12) -> bool:
     """Whether the walkable ground along the first ``distance_m + lookahead_m`` of ``path`` has a step's edge.
 
-    ``terrain`` is a :class:`~quadnav.types.HeightMap` (its edge cells,
-    :func:`~quadnav.gait.terrain.edge_cells`, that are walkable) or a
-    :class:`~quadnav.gait.terrain.Terrain` with an edge lookup; the corridor is ``half_width_m``
-    to each side of the path (the feet).
+    An edge: ground dropping by ``STEP_DROP_M`` within two cells of ``hm``
+    (:func:`~quadnav.gait.terrain.edge_cells`), on a walkable cell of the corridor ``half_width_m``
+    to each side of the path (the feet). A 15 deg ramp has none.
     """
-    ter = as_terrain(terrain) if isinstance(terrain, HeightMap) else terrain
-    if not isinstance(ter, Terrain) or ter._edge_fn is None:
+    if hm is None or "elevation" not in hm:
         return False
     pts = path.sample(32)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
@@ -101,12 +100,12 @@ def _crosses_step(terrain: Any, path: BezierPath, distance_m: float, *, lookahea
     d = np.gradient(pts, axis=0)
     n = np.stack([-d[:, 1], d[:, 0]], -1) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
     q = np.concatenate([pts + k * half_width_m * n for k in (-1.0, -0.5, 0.0, 0.5, 1.0)])
-    edge = np.asarray(ter._edge_fn(q), bool)
-    if isinstance(terrain, HeightMap) and "walkable" in terrain and edge.any():
-        c = terrain.xy_to_cell(q[edge])
-        ok = terrain.in_bounds(c)
-        return bool(np.asarray(terrain["walkable"], bool)[c[ok, 0], c[ok, 1]].any())
-    return bool(edge.any())
+    mask = edge_cells(hm, min_drop_m=STEP_DROP_M, reach_cells=2)
+    if "walkable" in hm:
+        mask &= np.asarray(hm["walkable"], bool)
+    c = hm.xy_to_cell(q)
+    ok = hm.in_bounds(c)
+    return bool(mask[c[ok, 0], c[ok, 1]].any())
 
 
 class GaitWalker:
@@ -227,7 +226,7 @@ class GaitWalker:
             return "crawl"
         xs, ys = hm.cell_centers()
         box = (xs[:, None] >= -0.3) & (xs[:, None] <= 0.3) & (np.abs(ys[None, :]) <= 0.2)
-        if np.any(edge_cells(hm, min_drop_m=RECALLED_STEP_DROP_M, reach_cells=2) & box):
+        if np.any(edge_cells(hm, min_drop_m=STEP_DROP_M, reach_cells=2) & box):
             # A step's edge under the robot (the rear feet just up a stair's last riser): a flat
             # crawl plan from there tipped the robot back down the stairs (stairs.toml).
             return "rough"
@@ -397,7 +396,7 @@ class GaitWalker:
             ahead = ((xs[:, None] >= RECALLED_EDGE_BOX_M[0]) & (xs[:, None] <= RECALLED_EDGE_BOX_M[1])
                      & (np.abs(ys[None, :]) <= RECALLED_EDGE_BOX_M[2]))
             # (edges of the recalled heights alone: where they meet this scan's, offsets make seams)
-            step = edge_cells(hm.with_layers(elevation=rec), min_drop_m=RECALLED_STEP_DROP_M, reach_cells=2)
+            step = edge_cells(hm.with_layers(elevation=rec), min_drop_m=STEP_DROP_M, reach_cells=2)
             if np.any(step & ~np.isfinite(e) & ahead):
                 hm = merged
         if self.unseen_fill_radius_m <= 0:
@@ -516,17 +515,32 @@ class GaitWalker:
             # before the plan's footholds drift off the terrain (0.25 m: 16/16 slope climbs).
             distance_m = min(distance_m, self.rough_step_m)
         terrain = None
+        steps = False
         if gait == "rough" and heightmap is not None:
+            # A step's edge on the way (or under the robot): footholds keep off the map's edge cells.
+            xs, ys = ground.cell_centers()
+            box = (xs[:, None] >= -0.3) & (xs[:, None] <= 0.3) & (np.abs(ys[None, :]) <= 0.2)
+            steps = _crosses_step(ground, path_in_map, distance_m) or bool(
+                np.any(edge_cells(ground, min_drop_m=STEP_DROP_M, reach_cells=2) & box))
             # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
-            terrain = _rotated_terrain(ground, total[2]) if abs(total[2]) > 1e-6 else ground
+            if abs(total[2]) > 1e-6 or steps:
+                terrain = _rotated_terrain(ground, total[2], steps=steps)
+            else:
+                terrain = ground
         try:
             plan = self._plan_walk(path, gait, terrain, self._measured_start(terrain=terrain),
-                                   min(distance_m, path.length_m))
+                                   min(distance_m, path.length_m), steps=steps)
         except QuadnavError as exc:
-            if abs(total[2]) < 1e-9 and np.hypot(*total[:2]) < 1e-9:
+            if gait == "rough" and heightmap is not None and not steps:
+                # No safe terrain foothold off steps (a slope): the flat-ground plan is the next
+                # best thing. (Not on steps: walking blind onto a riser tipped the robot over.)
+                plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait),
+                                 stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+            elif abs(total[2]) < 1e-9 and np.hypot(*total[:2]) < 1e-9:
                 raise
-            # Turned already: report the turn (the caller's odometry needs it), and why it stopped.
-            return WalkResult(total, dist_total, f"no plan: {exc}", tilt_max, {"gait": "turn"})
+            else:
+                # Turned already: report the turn (the caller's odometry needs it), and why it stopped.
+                return WalkResult(total, dist_total, f"no plan: {exc}", tilt_max, {"gait": "turn"})
         res, why, settle = self._run(plan, stop_check, gait)
         delta, dist, tilt = self._delta(res, settle)
         # The walk's delta is in the rotated frame if we turned first; compose in order.
@@ -537,11 +551,11 @@ class GaitWalker:
                            "servo_stats": res.servo_stats})
 
     def _plan_walk(self, path: BezierPath, gait: str, terrain: Any, start: GaitState | None,
-                   distance_m: float) -> Any:
+                   distance_m: float, *, steps: bool = False) -> Any:
         """The walk's plan: from the measured posture ``start``, else the nominal stance.
 
         On a terrain map a plan that cannot be made for ``distance_m`` is tried for half of it
-        (at least 0.1 m). A rough walk across a step's edge (:func:`_crosses_step`) takes strides of
+        (at least 0.1 m). A rough walk across a step's edge (``steps``) takes strides of
         ``STEP_REACH_RADIUS_M``. There is no fall-back to a flat-ground plan there: walking blind onto
         the step the map shows (a riser in front of the feet) tipped the robot over backwards
         at the first riser of ``stairs.toml`` (the body and feet hit the riser).
@@ -557,6 +571,8 @@ class GaitWalker:
             Measured posture.
         distance_m : float
             How far to walk [m].
+        steps : bool
+            The walk crosses a step's edge (:func:`_crosses_step`).
 
         Returns
         -------
@@ -571,7 +587,7 @@ class GaitWalker:
         if terrain is not None and distance_m > 0.2:
             lengths.append(max(0.1, 0.5 * distance_m))
         extra: dict[str, Any] = {}
-        if gait == "rough" and terrain is not None and _crosses_step(terrain, path, distance_m):
+        if gait == "rough" and terrain is not None and steps:
             extra["reach_radius_m"] = max(STEP_REACH_RADIUS_M,
                                           float(self._gait_kwargs(gait).get("reach_radius_m") or 0.0))
         err: QuadnavError | None = None
