@@ -403,6 +403,9 @@ STEP_LOOKAHEAD_M = 0.25
 
 #: A step's edge drops by at least this much within two map cells [m] (:meth:`Navigator._near_step`).
 STEP_EDGE_DROP_M = 0.06
+#: Next to a step's edge, instead of turning onto the path the robot walks at most this far [m]
+#: straight ahead (the rough gait's walk length), and then looks again.
+STRAIGHT_WALK_M = 0.3
 #: Where a step's edge makes spot turns unsafe (x from, x to, |y| up to [m], body frame): under the
 #: body and the legs.
 STEP_FOOTPRINT_BOX_M = (-0.3, 0.3, 0.2)
@@ -1095,6 +1098,11 @@ class Navigator:
     def _do_back_up(self, d: float, hm: HeightMap | None) -> str:
         """Back up ``d`` [m]; "backed", "" (the walker refused: uneven ground) or "fell"."""
         nav = self.config.navigator
+        if self._near_step(hm):
+            # The back-up is planned on flat ground; with a step's edge under the robot (the ToF
+            # stopped it on a stair's tread) it walked the rear legs off the tread and fell.
+            self._log("warning", "not backing up next to a step's edge (the back-up is planned on flat ground)")
+            return ""
         t_move = self.io.clock.now()
         wr = self.io.walker.back_up(d, stop_check=self._tilt_stop_check, heightmap=hm)
         if wr.stopped == "uneven ground":
@@ -1449,14 +1457,15 @@ class Navigator:
         if aim is not None and aim(path) != 0.0 and self._near_step(hm):
             # Straddling a step's edge: a spot turn onto the path tipped the robot over on
             # stairs.toml's steps. Walk on straight ahead if that is free; else stand and look again.
-            ahead = straight_path(hm, np.array([1.0, 0.0]), to_walk + STEP_LOOKAHEAD_M + 0.2,
+            ahead = straight_path(hm, np.array([1.0, 0.0]), min(to_walk, STRAIGHT_WALK_M) + STEP_LOOKAHEAD_M,
                                   free_radius_m=nav.blind_zone_radius_m, frame=path.frame)
             if ahead is None:
-                self._log("plan", "not turning onto the path next to a step's edge, and straight ahead is not "
-                          "free; scanning again")
-                self.io.walker.stand(0.2)
+                # (a recovery: it counts toward giving up, and turns on no step either)
+                self._recover(rec, PlanStatus.NO_PATH, "not turning onto the path next to a step's edge, and "
+                              "straight ahead is not free")
                 self._emit(rec)
                 return rec
+            to_walk = min(to_walk, STRAIGHT_WALK_M)
             self._log("plan", "next to a step's edge: walking straight ahead instead of turning onto the path")
             path = ahead
         made = self._make_turn_room(aim(path), hm) if aim is not None else ""
