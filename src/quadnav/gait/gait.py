@@ -53,6 +53,12 @@ What quadnav adds to make it walk
   without stretching any stance leg more than ``MAX_EXTRA_EXTENSION_M`` (stairs). Nominal
   footholds are the vertical projections of the hips (yaw-only gait frame), which puts the feet
   uphill of where a pitched body would put them (the ``h tan(slope)`` shift a slope needs).
+* A map of steps (:func:`quadnav.gait.terrain.stepped_terrain`, which the walker uses where a walk
+  crosses a step's edge): footholds keep off the map cells a step's edge may lie in (the cell that
+  holds a riser reads the tread's height), swings clear the edge ``SWING_EDGE_MARGIN_CELLS`` early,
+  and foot targets up to ``TERRAIN_IK_TOLERANCE_M`` outside the legs' workspace are clipped to it.
+  With no flat spot in the planning region a foothold is looked for ``FOOTHOLD_WIDE_SEARCH_M`` wide
+  (then inside the region at touchdown only) before a foot is put on an uneven spot.
 * Where the legs cannot keep up (a step has to wait for another leg's swing long enough for a
   foot to leave its region, e.g. entering a bend), that stretch of the curve is slowed down and
   the plan is made again (``meta["slowdowns"]``).
