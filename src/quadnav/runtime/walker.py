@@ -18,7 +18,7 @@ from quadnav.errors import InvalidInput, QuadnavError
 from quadnav.gait.execution import execute_plan, stand
 from quadnav.gait.gait import GaitState, plan_gait, plan_spot_turn
 from quadnav.gait.kinematics import leg_fk, pose_rotation
-from quadnav.gait.terrain import as_terrain, fill_unseen
+from quadnav.gait.terrain import Terrain, as_terrain, edge_cells, fill_unseen, stepped_terrain
 from quadnav.runtime.navigator import WalkResult, _ground_varies, _pose_compose
 from quadnav.types import BezierPath, HeightMap
 
@@ -108,16 +108,60 @@ def _align_start(path: BezierPath, max_angle_rad: float = START_TANGENT_MAX_RAD,
     return BezierPath(np.array([[p0, 0.5 * (p0 + q), q]]), frame=path.frame)
 
 
-def _rotated_terrain(hm: HeightMap, angle: float) -> Callable[[np.ndarray], np.ndarray]:
-    """Height lookup in a frame turned by ``angle`` from the map's frame."""
-    lookup = as_terrain(hm)
+def _rotated_terrain(hm: HeightMap, angle: float, *, steps: bool = False) -> Terrain:
+    """Height lookup in a frame turned by ``angle`` from the map's frame (with the map's cell size;
+    ``steps``: and its edge cells, :func:`~quadnav.gait.terrain.stepped_terrain`)."""
+    lookup = stepped_terrain(hm) if steps else as_terrain(hm)
     c, s = math.cos(angle), math.sin(angle)
     R = np.array([[c, -s], [s, c]])
 
     def height(xy: np.ndarray) -> np.ndarray:
         return lookup.height(np.asarray(xy, float) @ R.T)
 
-    return height
+    def edge(xy: np.ndarray) -> np.ndarray:
+        return lookup._edge_fn(np.asarray(xy, float) @ R.T)
+
+    return Terrain(height, name="height map (turned)", resolution_m=hm.resolution, edge_fn=edge if steps else None)
+
+
+#: Recalled heights go into the gait's terrain when they show a step's edge in this box round
+#: the robot (x from, x to, |y| up to [m], body frame): under and just ahead of the feet.
+RECALLED_EDGE_BOX_M = (-0.25, 0.5, 0.2)
+#: A step: the ground drops by at least this much within two cells [m] (a 9 cm riser; a 15 deg ramp
+#: drops 3.8 cm over two diagonal cells, and its noise made "steps" of 3 cm on slope.toml).
+STEP_DROP_M = 0.06
+#: Reach radius [m] of rough walks across a step's edge: the map cells round the edge no foot may
+#: stand on (:func:`quadnav.gait.terrain.edge_cells`, plus the foot's margin) span 11-19 cm, more than
+#: the rough preset's stride (2 x 0.9 x 5.5 cm), and a foot with no flat spot in reach was put on the
+#: riser (``stairs.toml``: it met the riser and the robot fell); the legs reach 9.7 cm at the nominal
+#: body height.
+STEP_REACH_RADIUS_M = 0.08
+
+
+def _crosses_step(hm: HeightMap, path: BezierPath, distance_m: float, *, lookahead_m: float = 0.3,
+                  half_width_m: float = 0.12) -> bool:
+    """Whether the walkable ground along the first ``distance_m + lookahead_m`` of ``path`` has a step's edge.
+
+    An edge: ground dropping by ``STEP_DROP_M`` within two cells of ``hm``
+    (:func:`~quadnav.gait.terrain.edge_cells`), on a walkable cell of the corridor ``half_width_m``
+    to each side of the path (the feet). A 15 deg ramp has none.
+    """
+    if hm is None or "elevation" not in hm:
+        return False
+    pts = path.sample(32)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    pts = pts[s <= distance_m + lookahead_m]
+    if len(pts) < 2:
+        return False
+    d = np.gradient(pts, axis=0)
+    n = np.stack([-d[:, 1], d[:, 0]], -1) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+    q = np.concatenate([pts + k * half_width_m * n for k in (-1.0, -0.5, 0.0, 0.5, 1.0)])
+    mask = edge_cells(hm, min_drop_m=STEP_DROP_M, reach_cells=2)
+    if "walkable" in hm:
+        mask &= np.asarray(hm["walkable"], bool)
+    c = hm.xy_to_cell(q)
+    ok = hm.in_bounds(c)
+    return bool(mask[c[ok, 0], c[ok, 1]].any())
 
 
 class GaitWalker:
@@ -239,6 +283,12 @@ class GaitWalker:
             return "rough"
         if hm is None or "elevation" not in hm:
             return "crawl"
+        xs, ys = hm.cell_centers()
+        box = (xs[:, None] >= -0.3) & (xs[:, None] <= 0.3) & (np.abs(ys[None, :]) <= 0.2)
+        if np.any(edge_cells(hm, min_drop_m=STEP_DROP_M, reach_cells=2) & box):
+            # A step's edge under the robot (the rear feet just up a stair's last riser): a flat
+            # crawl plan from there tipped the robot back down the stairs (stairs.toml).
+            return "rough"
         pts = path.sample(24)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         pts = pts[s <= distance_m + 0.5]  # look past the walk: do not step onto a ramp in the crawl
@@ -383,12 +433,32 @@ class GaitWalker:
     def _gait_terrain(self, hm: HeightMap | None, yaw: float = 0.0) -> HeightMap | None:
         """``hm`` with its unseen cells round the robot filled for the gait (``unseen_fill_radius_m``).
 
+        Cells with a ``recalled_elevation`` (heights earlier scans measured) take that first.
+
         The ground points are the feet: measured joint angles and IMU roll/pitch give them in
         the levelled body frame, the map's ``floor_z_m`` turns their height into the map's
         elevation; ``yaw`` [rad] is how far the body has turned since the map was made.
         """
         self._terrain_tilt_rad = None
-        if hm is None or "elevation" not in hm or self.unseen_fill_radius_m <= 0:
+        if hm is None or "elevation" not in hm:
+            return hm
+        if "recalled_elevation" in hm:
+            # Heights earlier scans saw where this one saw nothing (Navigator's recall_scans), where
+            # they show a step's edge: interpolating across the blind zone makes a ramp of a riser,
+            # with footholds half way up it. Elsewhere the interpolation from the feet and this
+            # scan is kept: the odometry places old heights less well (on slope.toml's ramp the
+            # feet slip back ~20 % and the recalled incline tipped the robot at the crest).
+            e = np.asarray(hm["elevation"])
+            rec = np.asarray(hm["recalled_elevation"])
+            merged = hm.with_layers(elevation=np.where(np.isfinite(e), e, rec).astype(e.dtype))
+            xs, ys = hm.cell_centers()
+            ahead = ((xs[:, None] >= RECALLED_EDGE_BOX_M[0]) & (xs[:, None] <= RECALLED_EDGE_BOX_M[1])
+                     & (np.abs(ys[None, :]) <= RECALLED_EDGE_BOX_M[2]))
+            # (edges of the recalled heights alone: where they meet this scan's, offsets make seams)
+            step = edge_cells(hm.with_layers(elevation=rec), min_drop_m=STEP_DROP_M, reach_cells=2)
+            if np.any(step & ~np.isfinite(e) & ahead):
+                hm = merged
+        if self.unseen_fill_radius_m <= 0:
             return hm
         pts = None
         fz = hm.meta.get("floor_z_m")
@@ -496,15 +566,19 @@ class GaitWalker:
             return None
 
     def _plan_from(self, path: BezierPath, gait: str, start: GaitState | None, **kwargs: Any) -> Any:
-        """``plan_gait`` from ``start``; from the nominal stance when that start cannot be planned."""
+        """``plan_gait`` from ``start``; from the nominal stance when that start cannot be planned.
+
+        ``kwargs`` go to ``plan_gait`` and replace the gait's configured parameters.
+        """
+        kw = self._gait_kwargs(gait) | kwargs
         self.plan_start = "measured" if start is not None else "nominal"
         try:
-            return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), initial_state=start, **kwargs)
+            return plan_gait(path, self.profile, gait=gait, initial_state=start, **kw)
         except QuadnavError:
             if start is None:
                 raise
             self.plan_start = "nominal"
-            return plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait), **kwargs)
+            return plan_gait(path, self.profile, gait=gait, **kw)
 
     def aim_turn_rad(self, path: BezierPath) -> float:
         """The spot turn [rad] (positive = left) :meth:`walk` makes before walking ``path``, or 0.
@@ -549,19 +623,33 @@ class GaitWalker:
             # before the plan's footholds drift off the terrain (0.25 m: 16/16 slope climbs).
             distance_m = min(distance_m, self.rough_step_m)
         terrain = None
+        steps = False
         if gait == "rough" and heightmap is not None:
+            # A step's edge on the way (or under the robot): footholds keep off the map's edge cells.
+            xs, ys = ground.cell_centers()
+            box = (xs[:, None] >= -0.3) & (xs[:, None] <= 0.3) & (np.abs(ys[None, :]) <= 0.2)
+            steps = _crosses_step(ground, path_in_map, distance_m) or bool(
+                np.any(edge_cells(ground, min_drop_m=STEP_DROP_M, reach_cells=2) & box))
             # The map is in the frame of the scan; after a spot turn the path is in the turned frame.
-            terrain = _rotated_terrain(ground, total[2]) if abs(total[2]) > 1e-6 else ground
+            if abs(total[2]) > 1e-6 or steps:
+                terrain = _rotated_terrain(ground, total[2], steps=steps)
+            else:
+                terrain = ground
         try:
-            plan = self._plan_from(path, gait, self._measured_start(terrain=terrain), terrain=terrain,
-                                   stop_distance_m=min(distance_m, path.length_m), end_stance=True)
-        except QuadnavError:
-            if gait != "rough" or heightmap is None:
+            plan = self._plan_walk(path, gait, terrain, self._measured_start(terrain=terrain),
+                                   min(distance_m, path.length_m), steps=steps)
+        except QuadnavError as exc:
+            if gait == "rough" and heightmap is not None and not steps:
+                # No safe terrain foothold off steps (a slope): the flat-ground plan is the next
+                # best thing. (Not on steps: walking blind onto a riser tipped the robot over.)
+                self.plan_start = "nominal"
+                plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait),
+                                 stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+            elif abs(total[2]) < 1e-9 and np.hypot(*total[:2]) < 1e-9:
                 raise
-            # No safe terrain foothold: the flat-ground plan is the next best thing.
-            self.plan_start = "nominal"
-            plan = plan_gait(path, self.profile, gait=gait, **self._gait_kwargs(gait),
-                             stop_distance_m=min(distance_m, path.length_m), end_stance=True)
+            else:
+                # Turned already: report the turn (the caller's odometry needs it), and why it stopped.
+                return WalkResult(total, dist_total, f"no plan: {exc}", tilt_max, {"gait": "turn"})
         res, why, settle = self._run(plan, stop_check, gait)
         delta, dist, tilt = self._delta(res, settle)
         # The walk's delta is in the rotated frame if we turned first; compose in order.
@@ -570,6 +658,56 @@ class GaitWalker:
                           {"gait": gait, "ik_clipped_ticks": res.ik_clipped_ticks, "aim_rad": heading,
                            "planned_m": distance_m, "plan_s": plan.duration_s, "start": self.plan_start,
                            "servo_stats": res.servo_stats})
+
+    def _plan_walk(self, path: BezierPath, gait: str, terrain: Any, start: GaitState | None,
+                   distance_m: float, *, steps: bool = False) -> Any:
+        """The walk's plan: from the measured posture ``start``, else the nominal stance.
+
+        On a terrain map a plan that cannot be made for ``distance_m`` is tried for half of it
+        (at least 0.1 m). A rough walk across a step's edge (``steps``) takes strides of
+        ``STEP_REACH_RADIUS_M``. There is no fall-back to a flat-ground plan there: walking blind onto
+        the step the map shows (a riser in front of the feet) tipped the robot over backwards
+        at the first riser of ``stairs.toml`` (the body and feet hit the riser).
+
+        Parameters
+        ----------
+        path : BezierPath
+            Body frame at the start.
+        gait : str
+        terrain : HeightMap or callable or None
+            The map in the path's frame (None: flat ground).
+        start : GaitState or None
+            Measured posture.
+        distance_m : float
+            How far to walk [m].
+        steps : bool
+            The walk crosses a step's edge (:func:`_crosses_step`).
+
+        Returns
+        -------
+        PlannedGait
+
+        Raises
+        ------
+        QuadnavError
+            No plan from either start (or for the shorter distance).
+        """
+        lengths = [distance_m]
+        if terrain is not None and distance_m > 0.2:
+            lengths.append(max(0.1, 0.5 * distance_m))
+        extra: dict[str, Any] = {}
+        if gait == "rough" and terrain is not None and steps:
+            extra["reach_radius_m"] = max(STEP_REACH_RADIUS_M,
+                                          float(self._gait_kwargs(gait).get("reach_radius_m") or 0.0))
+        err: QuadnavError | None = None
+        for d in lengths:
+            try:
+                return self._plan_from(path, gait, start, terrain=terrain, stop_distance_m=d, end_stance=True,
+                                       **extra)
+            except QuadnavError as exc:
+                err = exc
+        assert err is not None
+        raise err
 
     def back_up(self, distance_m: float, *, stop_check: Callable[[], str],
                 heightmap: HeightMap | None = None) -> WalkResult:
