@@ -87,6 +87,7 @@ def test_a_half_turn_is_made_in_two_parts_that_keep_the_body_level():
     assert res.info["parts"] == 2
     assert res.stopped == ""
     assert math.degrees(res.max_tilt_rad) < 9.0
-    assert abs(math.degrees(turned) + 177.0) < 12.0
+    miss = (turned - math.radians(-177.0) + math.pi) % (2 * math.pi) - math.pi
+    assert abs(math.degrees(miss)) < 12.0
     odom = (res.delta_pose[2] - turned + math.pi) % (2 * math.pi) - math.pi
     assert abs(math.degrees(odom)) < 3.0  # the parts' odometry composes
