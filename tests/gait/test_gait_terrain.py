@@ -138,3 +138,22 @@ def test_fill_unseen_keeps_a_walkable_box_top_out_and_a_tread_in():
                    origin)
     out = fill_unseen(hm, feet, radius_m=0.6)
     assert np.nanmax(np.asarray(out["elevation"])[near]) > 0.03  # the step ahead is ground to climb
+
+
+def test_the_cells_along_a_riser_stay_ground_for_the_fill():
+    # Without the riser's foot and the tread's edge the fill blurred the riser (stairs.toml).
+    from quadnav.gait.terrain import _ground_reached_from
+
+    n, res = 30, 0.05
+    xs = -n * res / 2 + (np.arange(n) + 0.5) * res
+    e = np.where(xs[:, None] > 0.5, 0.09, 0.0) + 0 * xs[None, :]
+    seen = np.ones((n, n), bool)
+    feet = np.array([[x, y, 0.0] for x in (0.095, -0.095) for y in (0.095, -0.095)])
+    kept = _ground_reached_from(e, seen, xs, xs, feet)
+    i = int(np.searchsorted(xs, 0.5))
+    assert kept[i - 1].all() and kept[i].all()  # the floor's last row and the tread's first
+    box = e.copy()
+    box[:, :] = 0.0
+    box[5:10, 5:10] = 0.16
+    kept = _ground_reached_from(box, seen, xs, xs, feet)
+    assert not kept[5:10, 5:10].any() and kept[12:, 12:].all()

@@ -138,8 +138,13 @@ def _ground_reached_from(e: np.ndarray, seen: np.ndarray, xs: np.ndarray, ys: np
     d2 = (xs[:, None, None] - feet[None, None, :, 0]) ** 2 + (ys[None, :, None] - feet[None, None, :, 1]) ** 2
     rise = np.abs(e - feet[np.argmin(d2, axis=2), 2])
     closest = ndimage.minimum(np.where(lab > 0, rise, np.inf), lab, index=np.arange(1, n + 1))
-    keep = np.r_[False, np.asarray(closest) <= FILL_MAX_RISE_M]
-    return keep[lab]
+    kept = np.r_[False, np.asarray(closest) <= FILL_MAX_RISE_M][lab]
+    # The cells along a jump belong to the stretch beside them: a riser's foot and a tread's
+    # edge stay in (without them the fill blurred the riser and a foot hit it on stairs.toml).
+    edge = seen & split & ndimage.binary_dilation(kept, structure=np.ones((3, 3), bool))
+    with np.errstate(invalid="ignore"):
+        edge &= rise <= FILL_MAX_RISE_M
+    return kept | edge
 
 
 def fill_unseen(hm: HeightMap, points_xyz: np.ndarray | None = None, *, radius_m: float = 0.6,
