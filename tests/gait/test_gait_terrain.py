@@ -157,3 +157,19 @@ def test_the_cells_along_a_riser_stay_ground_for_the_fill():
     box[5:10, 5:10] = 0.16
     kept = _ground_reached_from(box, seen, xs, xs, feet)
     assert not kept[5:10, 5:10].any() and kept[12:, 12:].all()
+
+
+def test_the_next_treads_of_a_flight_are_ground_a_box_top_is_not():
+    # Standing before the first 9 cm riser, the second tread is 18 cm up but one climbable step
+    # from the first (dropping it blurred it in the fill and the climb fell, stairs.toml seed 1).
+    from quadnav.gait.terrain import _ground_reached_from
+
+    n, res = 40, 0.05
+    xs = -n * res / 2 + (np.arange(n) + 0.5) * res
+    e = (0.09 * (xs[:, None] > 0.2) + 0.09 * (xs[:, None] > 0.5) + 0 * xs[None, :]).astype(float)
+    e[:, :6] = 0.0
+    e[2:8, :6] = 0.16  # a box beside the floor, its top 16 cm up
+    feet = np.array([[x, y, 0.0] for x in (0.095, -0.095) for y in (0.095, -0.095)])
+    kept = _ground_reached_from(e, np.ones((n, n), bool), xs, xs, feet)
+    assert kept[xs > 0.55][:, 10:].all()  # the second tread
+    assert not kept[3:7, :5].any()  # the box top

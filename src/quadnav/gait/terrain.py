@@ -191,20 +191,24 @@ def _heightmap_fn(hm: HeightMap) -> HeightFn:
 
 #: Seen cells next to each other that differ more than this [m] are not one stretch of ground.
 FILL_STEP_M = 0.04
-#: A stretch of seen ground fills the blind zone when it comes this close [m] to a foot's height.
-FILL_MAX_RISE_M = 0.095
+#: A stretch of seen ground fills the blind zone when it comes this close [m] to a foot's height,
+#: or to the median height of a neighbouring stretch that does.
+FILL_MAX_RISE_M = 0.12
 
 
 def _ground_reached_from(e: np.ndarray, seen: np.ndarray, xs: np.ndarray, ys: np.ndarray,
                          feet: np.ndarray) -> np.ndarray:
-    """The part of ``seen`` that is ground continuous with the feet's.
+    """The part of ``seen`` that is ground the feet can reach.
 
     The seen cells fall into stretches of ground split where neighbours differ by more than
     ``FILL_STEP_M`` (a ramp is one stretch with the floor; a box's flat top, which perception
-    calls walkable, is another). Stretches that nowhere come within ``FILL_MAX_RISE_M`` of the
-    height of the foot nearest each cell are dropped: a 16 cm box top 0.6 m away tilted the
-    filled blind zone by 9 cm on flat ground, and the rough gait chosen there tipped the robot
-    over (random-509, seed 500).
+    calls walkable, is another; so is each stair tread). A stretch is reached when it comes
+    within ``FILL_MAX_RISE_M`` of the height of the foot nearest each cell, or when it borders a
+    reached stretch whose median height differs from its own by at most that (the next tread of
+    a flight). Unreached stretches are dropped: a 16 cm box top 0.6 m away tilted the filled
+    blind zone by 9 cm on flat ground, and the rough gait chosen there tipped the robot over
+    (random-509, seed 500); dropping the second tread of stairs.toml blurred it and the climb fell.
+    The cells along a jump belong to the stretch beside them (a riser's foot, a tread's edge).
     """
     from scipy import ndimage
 
@@ -220,16 +224,34 @@ def _ground_reached_from(e: np.ndarray, seen: np.ndarray, xs: np.ndarray, ys: np
     lab, n = ndimage.label(seen & ~split)
     if n == 0:
         return seen & ~split
+    idx = np.arange(1, n + 1)
     d2 = (xs[:, None, None] - feet[None, None, :, 0]) ** 2 + (ys[None, :, None] - feet[None, None, :, 1]) ** 2
     rise = np.abs(e - feet[np.argmin(d2, axis=2), 2])
-    closest = ndimage.minimum(np.where(lab > 0, rise, np.inf), lab, index=np.arange(1, n + 1))
-    kept = np.r_[False, np.asarray(closest) <= FILL_MAX_RISE_M][lab]
-    # The cells along a jump belong to the stretch beside them: a riser's foot and a tread's
-    # edge stay in (without them the fill blurred the riser and a foot hit it on stairs.toml).
-    edge = seen & split & ndimage.binary_dilation(kept, structure=np.ones((3, 3), bool))
+    closest = np.asarray(ndimage.minimum(np.where(lab > 0, rise, np.inf), lab, index=idx))
+    median = np.asarray(ndimage.median(np.where(lab > 0, e, 0.0), lab, index=idx))
+    # Each split cell joins its nearest stretch; stretches meeting there are neighbours.
+    near = ndimage.distance_transform_edt(lab == 0, return_distances=False, return_indices=True)
+    grown = np.where(seen, lab[near[0], near[1]], 0)
+    pairs = set()
+    for a, b in ((grown[1:], grown[:-1]), (grown[:, 1:], grown[:, :-1])):
+        m = (a > 0) & (b > 0) & (a != b)
+        pairs.update(zip(a[m].tolist(), b[m].tolist(), strict=True))
+    reached = np.r_[False, closest <= FILL_MAX_RISE_M]
+    todo = [int(k) for k in np.flatnonzero(reached)]
+    nbrs: dict[int, list[int]] = {}
+    for a, b in pairs:
+        nbrs.setdefault(a, []).append(b)
+        nbrs.setdefault(b, []).append(a)
+    while todo:
+        a = todo.pop()
+        for b in nbrs.get(a, ()):
+            if not reached[b] and abs(median[b - 1] - median[a - 1]) <= FILL_MAX_RISE_M:
+                reached[b] = True
+                todo.append(b)
+    # (a split cell far from its stretch's height is a box top's corner, not a tread's edge)
     with np.errstate(invalid="ignore"):
-        edge &= rise <= FILL_MAX_RISE_M
-    return kept | edge
+        fits = (lab > 0) | (np.abs(e - np.r_[0.0, median][grown]) <= FILL_MAX_RISE_M)
+    return reached[grown] & seen & fits
 
 
 def fill_unseen(hm: HeightMap, points_xyz: np.ndarray | None = None, *, radius_m: float = 0.6,
