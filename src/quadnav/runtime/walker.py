@@ -52,6 +52,14 @@ def _start_at_body(path: BezierPath) -> BezierPath:
     return BezierPath(cp, frame=path.frame)
 
 
+def _point_along(path: BezierPath, distance_m: float) -> np.ndarray:
+    """The curve point (2,) [m] about ``distance_m`` along ``path`` (its end if shorter), on 32
+    samples per segment."""
+    pts = path.sample(32)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    return pts[min(int(np.searchsorted(s, min(distance_m, s[-1]))), len(pts) - 1)]
+
+
 #: Largest spot turn [rad] made in one go (larger ones are split into equal parts).
 MAX_SPOT_TURN_RAD = math.radians(90.0)
 
@@ -102,9 +110,7 @@ def _align_start(path: BezierPath, max_angle_rad: float = START_TANGENT_MAX_RAD,
     if angle(smooth) <= max_angle_rad:
         cp[0, 1] = smooth
         return BezierPath(cp, frame=path.frame)
-    pts = path.sample(32)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-    q = pts[min(int(np.searchsorted(s, min(lookahead_m, s[-1]))), len(pts) - 1)]
+    q = _point_along(path, lookahead_m)
     return BezierPath(np.array([[p0, 0.5 * (p0 + q), q]]), frame=path.frame)
 
 
@@ -371,10 +377,7 @@ class GaitWalker:
     @staticmethod
     def _aim_heading(path: BezierPath, lookahead_m: float = 0.25) -> float:
         """Bearing [rad] of the curve point ``lookahead_m`` along it, seen from the start."""
-        pts = path.sample(32)
-        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-        k = int(np.searchsorted(s, min(lookahead_m, s[-1])))
-        d = pts[min(k, len(pts) - 1)] - pts[0]
+        d = _point_along(path, lookahead_m) - path.evaluate(0.0)[0]
         if np.hypot(*d) < 1e-6:
             t = path.derivative(0.0)[0]
             return math.atan2(t[1], t[0])
@@ -466,9 +469,9 @@ class GaitWalker:
             try:
                 imu = self.robot.imu.read()
                 self._terrain_tilt_rad = float(math.hypot(imu.roll, imu.pitch))  # the same reading decides the gait
-                R = pose_rotation(np.array([0.0, 0.0, 0.0, float(imu.roll), float(imu.pitch), float(yaw)]))
-                feet = leg_fk(self.profile, np.asarray(self.robot.positions(), float)) @ R.T
-                pts = feet - np.array([0.0, 0.0, float(self.profile.foot_radius_m) + float(fz)])
+                feet = self._feet_levelled(yaw=yaw, imu=imu)
+                if feet is not None:
+                    pts = feet - np.array([0.0, 0.0, float(self.profile.foot_radius_m) + float(fz)])
             except (QuadnavError, ValueError):
                 pts = None
         return fill_unseen(hm, pts, radius_m=self.unseen_fill_radius_m)
@@ -510,14 +513,14 @@ class GaitWalker:
             return "rough"
         return self.turn_gait
 
-    def _feet_levelled(self) -> np.ndarray | None:
+    def _feet_levelled(self, *, yaw: float = 0.0, imu: Any = None) -> np.ndarray | None:
         """Foot sphere centres (4, 3) [m] in the levelled body frame (measured joints, IMU roll and
-        pitch), or None without a robot to read."""
+        pitch; ``imu``: a reading already taken), turned by ``yaw`` [rad]; None without a robot."""
         if self.robot is None:
             return None
         try:
-            imu = self.robot.imu.read()
-            R = pose_rotation(np.array([0.0, 0.0, 0.0, float(imu.roll), float(imu.pitch), 0.0]))
+            imu = self.robot.imu.read() if imu is None else imu
+            R = pose_rotation(np.array([0.0, 0.0, 0.0, float(imu.roll), float(imu.pitch), float(yaw)]))
             return leg_fk(self.profile, np.asarray(self.robot.positions(), float)) @ R.T
         except (QuadnavError, ValueError, AttributeError):
             return None
